@@ -1,0 +1,1 @@
+"""Control of the AdeptOne: robot model, control laws, identification (pure core) and nodes."""

@@ -1,0 +1,173 @@
+"""Joint-level control of the AdeptOne: identified parameters, motor corrections, joint PD.
+
+Pure numpy. The NAC and IFC laws build on the same pieces (actuator mapping, corrections).
+"""
+
+from dataclasses import dataclass, field
+import math
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from adept_nac.robot_model import NutAndBolt
+
+
+class ControlConfigError(ValueError):
+    """Gains or identified parameters are malformed or not physically meaningful."""
+
+
+def finite_vector(value, size: int, name: str, *, minimum: float = None,
+                  strictly_positive: bool = False) -> np.ndarray:
+    """Validate a parameter array: right size, finite, and optionally bounded below."""
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as error:
+        raise ControlConfigError(f'{name} must be numbers') from error
+    if array.shape != (size,):
+        raise ControlConfigError(f'{name} needs {size} values, got {array.size}')
+    if not np.all(np.isfinite(array)):
+        raise ControlConfigError(f'{name} must be finite')
+    if strictly_positive and np.any(array <= 0.0):
+        raise ControlConfigError(f'{name} must be positive')
+    if minimum is not None and np.any(array < minimum):
+        raise ControlConfigError(f'{name} must be >= {minimum}')
+    return array
+
+
+@dataclass(frozen=True)
+class IdentifiedParams:
+    """The controller's knowledge of the robot (config/identified.yaml), actuator space."""
+
+    coulomb_friction: np.ndarray
+    gravity_load: np.ndarray
+    inertia: np.ndarray
+    dead_band: np.ndarray
+    motor3_scale: float
+    motor4_offset: float
+    motor4_threshold: float
+    command_limit: np.ndarray
+
+    @classmethod
+    def from_dict(cls, data: dict) -> 'IdentifiedParams':
+        """Validate the YAML structure."""
+        try:
+            params = cls(
+                coulomb_friction=finite_vector(data['coulomb_friction'], 4, 'coulomb_friction',
+                                               minimum=0.0),
+                gravity_load=finite_vector(data['gravity_load'], 4, 'gravity_load'),
+                inertia=finite_vector(data['inertia'], 4, 'inertia', strictly_positive=True),
+                dead_band=finite_vector(data['dead_band'], 4, 'dead_band', minimum=0.0),
+                motor3_scale=float(data['motor3_scale']),
+                motor4_offset=float(data['motor4_offset']),
+                motor4_threshold=float(data['motor4_threshold']),
+                command_limit=finite_vector(data['command_limit'], 4, 'command_limit',
+                                            strictly_positive=True))
+        except KeyError as error:
+            raise ControlConfigError(f'identified parameters miss {error}') from error
+        if not params.motor3_scale > 0.0:
+            raise ControlConfigError('motor3_scale must be positive')
+        if not 0.0 <= params.motor4_offset <= params.motor4_threshold:
+            raise ControlConfigError('need 0 <= motor4_offset <= motor4_threshold')
+        return params
+
+    @classmethod
+    def load(cls, path: Path) -> 'IdentifiedParams':
+        """Load config/identified.yaml."""
+        data = yaml.safe_load(Path(path).read_text())
+        if not isinstance(data, dict):
+            raise ControlConfigError(f'{path}: expected a mapping')
+        return cls.from_dict(data)
+
+
+def motor_correction(desired: np.ndarray, ident: IdentifiedParams) -> np.ndarray:
+    """Commands that make the motors output the desired actuator efforts (thesis 3.1.3).
+
+    Eq. (3.1.7), (3.1.8): dead-band compensation on motors 1 and 2; motor 3 commanded at
+    0.75 of the desired force; motor 4: desired - 0.3 N m above 0.6 N m, half of it below.
+    """
+    desired = np.asarray(desired, dtype=float)
+    command = desired + ident.dead_band * np.sign(desired)
+    command[2] = ident.motor3_scale * desired[2]
+    tau4 = desired[3]
+    if abs(tau4) >= ident.motor4_threshold:
+        command[3] = tau4 - math.copysign(ident.motor4_offset, tau4)
+    else:
+        command[3] = tau4 * (ident.motor4_threshold - ident.motor4_offset) \
+            / ident.motor4_threshold
+    return np.clip(command, -ident.command_limit, ident.command_limit)
+
+
+def actuator_command(tau_joint: np.ndarray, coupling: NutAndBolt,
+                     ident: IdentifiedParams, *, friction_ff: np.ndarray = None) -> np.ndarray:
+    """Motor commands for desired joint efforts: coupling, gravity, friction, corrections."""
+    desired = coupling.actuator_efforts(tau_joint) + ident.gravity_load
+    if friction_ff is not None:
+        desired = desired + friction_ff
+    return motor_correction(desired, ident)
+
+
+@dataclass(frozen=True)
+class PdGains:
+    """Joint PD(+I) gains and reference limits; immutable, swapped in between cycles."""
+
+    kp: np.ndarray
+    kd: np.ndarray
+    ki: np.ndarray
+    integral_limit: np.ndarray
+    max_velocity: np.ndarray
+
+    @classmethod
+    def create(cls, *, kp, kd, ki, integral_limit, max_velocity) -> 'PdGains':
+        """Validate: non-negative gains, positive stiffness and velocity limits."""
+        return cls(kp=finite_vector(kp, 4, 'kp', strictly_positive=True),
+                   kd=finite_vector(kd, 4, 'kd', minimum=0.0),
+                   ki=finite_vector(ki, 4, 'ki', minimum=0.0),
+                   integral_limit=finite_vector(integral_limit, 4, 'integral_limit',
+                                                minimum=0.0),
+                   max_velocity=finite_vector(max_velocity, 4, 'max_velocity',
+                                              strictly_positive=True))
+
+
+@dataclass
+class JointPd:
+    """Joint PD with gravity feed-forward toward a rate-limited reference.
+
+    The reference moves toward the target at most max_velocity per joint, so a far target is
+    approached along a straight joint-space line; an integral term (clamped) removes the
+    stiction offset at rest.
+    """
+
+    gains: PdGains
+    dt_s: float
+    reference: np.ndarray = None
+    target: np.ndarray = None
+    integral: np.ndarray = field(default_factory=lambda: np.zeros(4))
+
+    def reset(self, q: np.ndarray) -> None:
+        """Hold the current position (bumpless start)."""
+        self.reference = np.array(q, dtype=float)
+        self.target = np.array(q, dtype=float)
+        self.integral = np.zeros(4)
+
+    def set_target(self, q_target: np.ndarray) -> None:
+        """New joint target; the reference ramps toward it."""
+        self.target = np.array(q_target, dtype=float)
+
+    def update(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """One control cycle: advance the reference and return the joint efforts."""
+        if self.reference is None:
+            self.reset(q)
+        step = np.clip(self.target - self.reference, -self.gains.max_velocity * self.dt_s,
+                       self.gains.max_velocity * self.dt_s)
+        self.reference = self.reference + step
+        velocity_ref = step / self.dt_s
+        error = self.reference - q
+        limit = self.gains.integral_limit
+        self.integral = np.clip(self.integral + self.gains.ki * error * self.dt_s, -limit, limit)
+        return self.gains.kp * error + self.gains.kd * (velocity_ref - qd) + self.integral
+
+    @property
+    def settled(self) -> bool:
+        """Whether the reference has reached the target."""
+        return self.reference is not None and bool(np.all(self.reference == self.target))

@@ -1,0 +1,200 @@
+"""nac_controller: the AdeptOne's controller node (mode `pd` in this release).
+
+Lockstep: for each step k it waits for /joint_states and /ft_sensor/wrench stamped k, computes
+the actuator efforts and publishes /joint_commands stamped k. Targets: a Cartesian pose on
+/nac/attractor (x, y, z, yaw of the tip frame) or joints on /nac/joint_target; a message
+stamped in the future takes effect at that sim time (scripted runs stay deterministic).
+"""
+
+import math
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from adept_nac.control import (actuator_command, ControlConfigError, IdentifiedParams,
+                               JointPd, PdGains)
+from adept_nac.node_common import (accept, all_finite, describe, diagnostic_status,
+                                   LOCKSTEP_QOS, publish_diagnostics, refuse, run_node,
+                                   stamp_to_ns, StampSync)
+from adept_nac.resources import resolve
+from adept_nac.robot_model import JOINT_NAMES, RobotModel, RobotModelError
+
+MODES = ('pd',)
+GAIN_PARAMETERS = ('kp', 'kd', 'ki', 'integral_limit', 'max_joint_velocity')
+# Defaults: critically damped on the identified inertias (6.5, 2.1, 18, 0.008); integral
+# clamped near the Coulomb levels (8, 4.5, 12, 0.37) so it only removes stiction offsets.
+DEFAULT_GAINS = {
+    'kp': [6000.0, 3000.0, 40000.0, 60.0],
+    'kd': [390.0, 160.0, 1700.0, 1.4],
+    'ki': [20000.0, 10000.0, 200000.0, 200.0],
+    'integral_limit': [12.0, 7.0, 20.0, 0.6],
+    'max_joint_velocity': [1.0, 1.0, 0.2, 3.0],
+}
+
+
+def yaw_of(quaternion) -> float:
+    """Rotation about z of an xyzw quaternion (the SCARA's only rotation)."""
+    q = quaternion
+    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+
+
+class ControllerNode(Node):
+    """Joint PD with gravity feed-forward and the motor corrections of thesis 3.1.3."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('nac_controller', **kwargs)
+        p = self.declare_parameter
+        p('mode', 'pd', describe(f"control law, one of {', '.join(MODES)}"))
+        for name, value in DEFAULT_GAINS.items():
+            p(name, value, describe(f'{name} per joint (joint1..joint4, SI units)'))
+        p('dt_s', 0.001, describe('control period (s)', read_only=True, low=1e-4, high=0.01))
+        p('identified_file', 'config/identified.yaml',
+          describe("the controller's robot parameters", read_only=True))
+        p('urdf_file', 'urdf/adept_one.urdf', describe('robot description', read_only=True))
+        p('tip_frame', 'tcp', describe('frame the attractor pose refers to', read_only=True))
+        p('initial_target', [0.0] * 0, describe('tip pose (x, y, z, yaw) to go to at start; '
+                                                'empty: hold', read_only=True))
+        p('seed', 0, describe('common seed (unused by pd)', read_only=True, low=0,
+                              high=2**31 - 1, integer=True))
+        self.mode = self.get_parameter('mode').value
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got '{self.mode}'")
+        self.dt_s = self.get_parameter('dt_s').value
+        self.ident = IdentifiedParams.load(resolve(self.get_parameter('identified_file').value))
+        self.model = RobotModel.from_file(resolve(self.get_parameter('urdf_file').value),
+                                          tip_frame=self.get_parameter('tip_frame').value)
+        self.pd = JointPd(self._gains_from({}), self.dt_s)
+        self.pending_gains = None
+        self.pending_targets = []      # (activation ns, joint target)
+        initial = list(self.get_parameter('initial_target').value)
+        if initial:
+            self.pending_targets.append((0, self._ik(initial)))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.cmd_pub = self.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
+        self.state_pub = self.create_publisher(JointState, '/nac/state', LOCKSTEP_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.sync = StampSync(('joints', 'wrench'), self._on_step)
+        self.create_subscription(JointState, '/joint_states',
+                                 lambda m: self.sync.put('joints', stamp_to_ns(m.header.stamp),
+                                                         m), LOCKSTEP_QOS)
+        self.create_subscription(WrenchStamped, '/ft_sensor/wrench',
+                                 lambda m: self.sync.put('wrench', stamp_to_ns(m.header.stamp),
+                                                         m), LOCKSTEP_QOS)
+        self.create_subscription(PoseStamped, '/nac/attractor', self._on_attractor, 10)
+        self.create_subscription(JointState, '/nac/joint_target', self._on_joint_target, 10)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.cycles = 0
+        self.rejected = 0
+        self.saturated_cycles = 0
+        self._cmd = JointState(name=list(JOINT_NAMES))
+        self._state = JointState(name=list(JOINT_NAMES))
+
+    # --- parameters --------------------------------------------------------------------
+    def _gains_from(self, overrides: dict) -> PdGains:
+        values = {name: overrides.get(name, self.get_parameter(name).value)
+                  for name in GAIN_PARAMETERS}
+        return PdGains.create(kp=values['kp'], kd=values['kd'], ki=values['ki'],
+                              integral_limit=values['integral_limit'],
+                              max_velocity=values['max_joint_velocity'])
+
+    def _on_set_parameters(self, params):
+        overrides = {p.name: p.value for p in params}
+        if 'mode' in overrides and overrides['mode'] not in MODES:
+            return refuse(f"unknown mode '{overrides['mode']}'; available: {', '.join(MODES)}")
+        if any(name in overrides for name in GAIN_PARAMETERS):
+            try:
+                gains = self._gains_from(overrides)
+            except ControlConfigError as error:
+                return refuse(str(error))
+            self.pending_gains = gains        # swapped in between cycles
+        if 'mode' in overrides:
+            self.mode = overrides['mode']
+        return accept()
+
+    # --- targets -----------------------------------------------------------------------
+    def _ik(self, pose) -> np.ndarray:
+        seed_sign = 1.0
+        if self.pd.reference is not None:
+            seed_sign = 1.0 if self.pd.reference[1] >= 0.0 else -1.0
+        return self.model.inverse_kinematics(np.asarray(pose, float), elbow_sign=seed_sign)
+
+    def _reject(self, reason: str) -> None:
+        self.rejected += 1
+        self.get_logger().warning(f'rejected input: {reason} ({self.rejected} so far)',
+                                  throttle_duration_sec=1.0)
+
+    def _on_attractor(self, msg: PoseStamped) -> None:
+        position, orientation = msg.pose.position, msg.pose.orientation
+        values = [position.x, position.y, position.z, orientation.x, orientation.y,
+                  orientation.z, orientation.w]
+        if not all_finite(values):
+            self._reject('non-finite attractor')
+            return
+        try:
+            target = self._ik([position.x, position.y, position.z, yaw_of(orientation)])
+        except RobotModelError as error:
+            self._reject(f'attractor unreachable: {error}')
+            return
+        self.pending_targets.append((stamp_to_ns(msg.header.stamp), target))
+
+    def _on_joint_target(self, msg: JointState) -> None:
+        if len(msg.position) != 4 or sorted(msg.name) != sorted(JOINT_NAMES) \
+                or not all_finite(msg.position):
+            self._reject('joint target needs finite positions of joint1..joint4')
+            return
+        target = np.array([msg.position[list(msg.name).index(n)] for n in JOINT_NAMES])
+        if not self.model.within_limits(target):
+            self._reject(f'joint target {np.round(target, 4).tolist()} outside the limits')
+            return
+        self.pending_targets.append((stamp_to_ns(msg.header.stamp), target))
+
+    # --- control cycle -----------------------------------------------------------------
+    def _on_step(self, stamp_ns: int, msgs: dict) -> None:
+        joints = msgs['joints']
+        if len(joints.position) != 4 or len(joints.velocity) != 4 \
+                or sorted(joints.name) != sorted(JOINT_NAMES) \
+                or not all_finite(list(joints.position) + list(joints.velocity)):
+            self._reject('malformed or non-finite joint state')
+            return
+        order = [list(joints.name).index(n) for n in JOINT_NAMES]
+        q = np.array([joints.position[i] for i in order])
+        qd = np.array([joints.velocity[i] for i in order])
+        if self.pending_gains is not None:
+            self.pd.gains, self.pending_gains = self.pending_gains, None
+        if self.pd.reference is None:
+            self.pd.reset(q)
+        due = [t for t in self.pending_targets if t[0] <= stamp_ns]
+        if due:
+            self.pd.set_target(due[-1][1])
+            self.pending_targets = [t for t in self.pending_targets if t[0] > stamp_ns]
+        tau_joint = self.pd.update(q, qd)
+        command = actuator_command(tau_joint, self.model.coupling, self.ident)
+        if np.any(np.abs(command) >= self.ident.command_limit):
+            self.saturated_cycles += 1
+        self._cmd.header.stamp = joints.header.stamp
+        self._cmd.effort = command.tolist()
+        self.cmd_pub.publish(self._cmd)
+        self._state.header.stamp = joints.header.stamp
+        self._state.position = self.pd.reference.tolist()
+        self.state_pub.publish(self._state)
+        self.cycles += 1
+
+    def _publish_diagnostics(self) -> None:
+        level = DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK
+        publish_diagnostics(self, self.diag_pub, diagnostic_status(
+            self, level=level, message=f'mode {self.mode}', values={
+                'mode': self.mode, 'cycles': self.cycles, 'rejected_inputs': self.rejected,
+                'saturated_cycles': self.saturated_cycles,
+                'target_reached': self.pd.settled}))
+
+
+def main(args=None) -> None:
+    """Entry point of the nac_controller executable."""
+    run_node(ControllerNode, args)
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,132 @@
+"""The JR3 board's processing chain, pure numpy (thesis ch. 2).
+
+raw gauges -> noise -> decoupling matrix -> saturation of the horizontal forces -> bias
+(tare) -> low-pass filter -> rotation into the base frame. Moments stay about the sensor's
+origin; in the base frame only the axes turn (the SCARA keeps the sensor level).
+"""
+
+from collections import deque
+from dataclasses import dataclass
+import math
+import zlib
+
+import numpy as np
+
+# A stream name per consumer of the common seed, so that sensor noise and (later) task
+# layout draw independent sequences from one `seed` parameter.
+NOISE_STREAM = zlib.crc32(b'ft_sensor/noise')
+
+
+class FtConfigError(ValueError):
+    """Sensor processing parameters are invalid."""
+
+
+def seeded_rng(seed: int, stream: int) -> np.random.Generator:
+    """Generator for one consumer (`stream`) of the common `seed`."""
+    return np.random.default_rng(np.random.SeedSequence([int(seed), int(stream)]))
+
+
+@dataclass(frozen=True)
+class FtConfig:
+    """Parameters of the processing chain (validated on construction)."""
+
+    decoupling: np.ndarray
+    noise_std: np.ndarray
+    cutoff_hz: float
+    dt_s: float
+    saturation_force_n: float
+    tare_samples: int
+
+    def __post_init__(self) -> None:
+        if np.asarray(self.decoupling).shape != (6, 6):
+            raise FtConfigError('decoupling matrix needs 36 values (6x6, row-major)')
+        if not np.all(np.isfinite(self.decoupling)):
+            raise FtConfigError('decoupling matrix must be finite')
+        if np.asarray(self.noise_std).shape != (6,) or np.any(np.asarray(self.noise_std) < 0):
+            raise FtConfigError('noise_std needs 6 non-negative values')
+        if not 0.0 < self.cutoff_hz < 0.5 / self.dt_s:
+            raise FtConfigError(f'cutoff_hz must lie in (0, {0.5 / self.dt_s:g}) Hz, '
+                                f'got {self.cutoff_hz}')
+        if not self.saturation_force_n > 0.0:
+            raise FtConfigError('saturation_force_n must be positive')
+        if self.tare_samples < 1:
+            raise FtConfigError('tare_samples must be >= 1')
+
+
+class Butterworth2:
+    """Second-order Butterworth low-pass per channel (bilinear transform, DF-II transposed)."""
+
+    def __init__(self, cutoff_hz: float, dt_s: float, channels: int = 6) -> None:
+        warped = math.tan(math.pi * cutoff_hz * dt_s)
+        k2 = warped * warped
+        norm = 1.0 + math.sqrt(2.0) * warped + k2
+        self.b = np.array([k2, 2.0 * k2, k2]) / norm
+        self.a = np.array([2.0 * (k2 - 1.0), 1.0 - math.sqrt(2.0) * warped + k2]) / norm
+        self.state = None
+        self.channels = channels
+
+    def reset(self, value: np.ndarray) -> None:
+        """Start at steady state on `value` (no start-up transient)."""
+        value = np.asarray(value, dtype=float)
+        # Steady state of DF-II transposed with unit DC gain.
+        s2 = (self.b[2] - self.a[1]) * value
+        s1 = (self.b[1] - self.a[0]) * value + s2
+        self.state = [s1, s2]
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """Filter one sample."""
+        if self.state is None:
+            self.reset(x)
+        s1, s2 = self.state
+        y = self.b[0] * x + s1
+        self.state = [self.b[1] * x - self.a[0] * y + s2, self.b[2] * x - self.a[1] * y]
+        return y
+
+
+def rotation_z(yaw: float) -> np.ndarray:
+    """Rotation matrix about z."""
+    c, s = math.cos(yaw), math.sin(yaw)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def wrench_to_base(wrench_sensor: np.ndarray, rotation_base_sensor: np.ndarray) -> np.ndarray:
+    """Express a sensor-frame wrench in base-frame axes (same reference point)."""
+    wrench_sensor = np.asarray(wrench_sensor, dtype=float)
+    return np.concatenate([rotation_base_sensor @ wrench_sensor[:3],
+                           rotation_base_sensor @ wrench_sensor[3:]])
+
+
+class FtProcessor:
+    """State of the chain: bias, filter, recent samples for taring, saturation count."""
+
+    def __init__(self, config: FtConfig, *, seed: int) -> None:
+        self.config = config
+        self.rng = seeded_rng(seed, NOISE_STREAM)
+        self.bias = np.zeros(6)
+        self.filter = Butterworth2(config.cutoff_hz, config.dt_s)
+        self.recent = deque(maxlen=config.tare_samples)
+        self.saturated = False
+        self.saturation_count = 0
+        self.samples = 0
+
+    def process(self, raw: np.ndarray) -> np.ndarray:
+        """Calibrated, tared, filtered wrench in the sensor frame for one raw sample."""
+        raw = np.asarray(raw, dtype=float)
+        noisy = raw + self.rng.normal(0.0, 1.0, 6) * self.config.noise_std
+        decoupled = self.config.decoupling @ noisy
+        limit = self.config.saturation_force_n
+        self.saturated = bool(np.any(np.abs(decoupled[:2]) > limit))
+        if self.saturated:
+            self.saturation_count += 1
+            decoupled[:2] = np.clip(decoupled[:2], -limit, limit)
+        self.recent.append(decoupled)
+        self.samples += 1
+        return self.filter(decoupled - self.bias)
+
+    def tare(self) -> np.ndarray:
+        """Zero the current load: bias = mean of the recent decoupled samples."""
+        if not self.recent:
+            raise FtConfigError('no samples to tare on yet')
+        self.bias = np.mean(np.array(self.recent), axis=0)
+        self.filter.reset(self.recent[-1] - self.bias)
+        return self.bias.copy()

@@ -1,0 +1,314 @@
+"""adept_sim: the PyBullet AdeptOne as a ROS 2 node.
+
+Publishes /clock, /joint_states and /ft_sensor/raw; applies actuator effort commands from
+/joint_commands. Clock modes (DESIGN.md "Time and execution"):
+- lockstep: publish the state of step k, wait for the command stamped k, then step. A command
+  that does not arrive within lockstep_timeout_s is a miss: the last valid command is held
+  for at most command_hold_steps steps, then the safe stop (zero effort, joints braked).
+- realtime: paced to the wall clock by a deadline loop, zero-order hold on the last command.
+"""
+
+import math
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool, Trigger
+
+from adept_nac.node_common import (accept, all_finite, describe, diagnostic_status,
+                                   LOCKSTEP_QOS, ns_to_stamp, publish_diagnostics, refuse,
+                                   run_node, stamp_to_ns)
+from adept_nac.resources import resolve
+from adept_nac.robot_model import JOINT_NAMES
+from adept_sim.plant import load_plant
+from adept_sim.world import AdeptWorld, WorldError
+
+CLOCK_MODES = ('lockstep', 'realtime')
+HOME = [0.0, math.pi / 2, -0.1, 0.0]
+
+
+class SimNode(Node):
+    """The simulated robot: world, clock, command intake, services, diagnostics."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('adept_sim', **kwargs)
+        p = self.declare_parameter
+        p('clock_mode', 'lockstep', describe("'lockstep' (deterministic) or 'realtime'"))
+        p('dt_s', 0.001, describe('control and physics period (s)', read_only=True,
+                                  low=1e-4, high=0.01))
+        p('substeps', 1, describe('physics sub-steps per period', read_only=True, low=1,
+                                  high=20, integer=True))
+        p('solver_iterations', 100, describe('Bullet solver iterations', read_only=True,
+                                             low=10, high=1000, integer=True))
+        p('lockstep_timeout_s', 0.05, describe('wall time to wait for a command (lockstep)',
+                                               low=0.001, high=10.0))
+        p('command_hold_steps', 20, describe('steps a missing command is held before the '
+                                             'safe stop', low=0, high=1_000_000, integer=True))
+        p('clock_period_steps', 1, describe('publish /clock every N steps', low=1, high=1000,
+                                            integer=True))
+        p('plant_file', 'config/plant.yaml', describe('plant ground truth', read_only=True))
+        p('urdf_file', 'urdf/adept_one.urdf', describe('robot description', read_only=True))
+        p('initial_joint_positions', HOME, describe('joints at start and reset (rad, rad, m, '
+                                                    'rad)', read_only=True))
+        p('seed', 0, describe('seed of every random choice of the simulation', read_only=True,
+                              low=0, high=2**31 - 1, integer=True))
+        p('gui', False, describe('open the PyBullet GUI', read_only=True))
+        p('diagnostics_period_s', 1.0, describe('wall period of /diagnostics', read_only=True,
+                                                low=0.05, high=60.0))
+        self.clock_mode = self.get_parameter('clock_mode').value
+        if self.clock_mode not in CLOCK_MODES:
+            raise ValueError(f"clock_mode must be one of {CLOCK_MODES}, got '{self.clock_mode}'")
+        self.timeout_s = self.get_parameter('lockstep_timeout_s').value
+        self.hold_steps = self.get_parameter('command_hold_steps').value
+        self.clock_period = self.get_parameter('clock_period_steps').value
+        self.initial_q = np.array(self.get_parameter('initial_joint_positions').value, float)
+        if self.initial_q.shape != (4,):
+            raise ValueError('initial_joint_positions needs 4 values')
+        self.world = AdeptWorld(resolve(self.get_parameter('urdf_file').value),
+                                load_plant(resolve(self.get_parameter('plant_file').value)),
+                                dt_s=self.get_parameter('dt_s').value,
+                                substeps=self.get_parameter('substeps').value,
+                                solver_iterations=self.get_parameter('solver_iterations').value,
+                                gui=self.get_parameter('gui').value)
+        self.world.reset(self.initial_q)
+        self.dt_ns = int(round(self.get_parameter('dt_s').value * 1e9))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self.clock_pub = self.create_publisher(Clock, '/clock', LOCKSTEP_QOS)
+        self.joint_pub = self.create_publisher(JointState, '/joint_states', LOCKSTEP_QOS)
+        self.raw_pub = self.create_publisher(WrenchStamped, '/ft_sensor/raw', LOCKSTEP_QOS)
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(JointState, '/joint_commands', self._on_command, LOCKSTEP_QOS)
+        self.create_service(Trigger, '/adept_sim/reset', self._on_reset)
+        self.create_service(SetBool, '/adept_sim/gripper', self._on_gripper)
+        self.create_service(SetBool, '/adept_sim/rcc_lock', self._on_rcc_lock)
+        self.create_timer(self.get_parameter('diagnostics_period_s').value,
+                          self._publish_diagnostics)
+
+        self.held = np.zeros(4)          # last valid command
+        self.fresh = False               # a valid command arrived for the current step
+        self.controller_seen = False
+        self.held_steps = 0              # consecutive steps without a fresh command
+        self.safe_stop = False
+        self.misses = 0
+        self.late = 0
+        self.rejected = 0
+        self.waiting_since = time.monotonic()
+        self.rate_mark = (time.monotonic(), 0)
+        self.steps_per_s = 0.0
+        self._joint_msg = JointState(name=list(JOINT_NAMES))
+        self._publish_state()
+
+    # --- parameters --------------------------------------------------------------------
+    def _on_set_parameters(self, params) -> object:
+        for param in params:
+            if param.name == 'clock_mode' and param.value not in CLOCK_MODES:
+                return refuse(f"clock_mode must be one of {', '.join(CLOCK_MODES)}; "
+                              f"got '{param.value}'")
+        for param in params:
+            if param.name == 'clock_mode':
+                self.clock_mode = param.value
+            elif param.name == 'lockstep_timeout_s':
+                self.timeout_s = param.value
+            elif param.name == 'command_hold_steps':
+                self.hold_steps = param.value
+            elif param.name == 'clock_period_steps':
+                self.clock_period = param.value
+        return accept()
+
+    # --- commands ----------------------------------------------------------------------
+    def _reject(self, reason: str) -> None:
+        self.rejected += 1
+        self.get_logger().warning(f'rejected command: {reason} ({self.rejected} so far)',
+                                  throttle_duration_sec=1.0)
+
+    def _validate(self, msg: JointState):
+        if len(msg.effort) != len(JOINT_NAMES):
+            self._reject(f'{len(msg.effort)} efforts, need {len(JOINT_NAMES)}')
+            return None
+        if sorted(msg.name) != sorted(JOINT_NAMES):
+            self._reject(f'joint names {list(msg.name)}, need {list(JOINT_NAMES)}')
+            return None
+        if not all_finite(msg.effort):
+            self._reject('non-finite effort')
+            return None
+        order = [list(msg.name).index(name) for name in JOINT_NAMES]
+        return np.array([msg.effort[i] for i in order])
+
+    def _on_command(self, msg: JointState) -> None:
+        command = self._validate(msg)
+        if command is None:
+            return
+        self.controller_seen = True
+        stamp = stamp_to_ns(msg.header.stamp)
+        now = self.world.step_count * self.dt_ns
+        if self.clock_mode == 'lockstep':
+            if stamp < now:
+                self.late += 1          # the answer to a step already taken after a miss
+                return
+            if stamp > now:
+                self._reject(f'command stamped {stamp} ns, ahead of sim time {now} ns')
+                return
+            self.held = command
+            self.fresh = True
+            self._advance()
+        else:
+            self.held = command
+            self.fresh = True
+
+    def _advance(self) -> None:
+        """Step the world with the fresh or held command (or braked), publish step k+1."""
+        if self.fresh:
+            self.held_steps = 0
+            if self.safe_stop:
+                self.safe_stop = False
+                self.world.set_brake(False)
+                self.get_logger().info('commands are back: safe stop released')
+        else:
+            self.held_steps += 1
+            if self.held_steps > self.hold_steps and not self.safe_stop:
+                self.safe_stop = True
+                self.world.set_brake(True)
+                self.get_logger().error(f'no command for {self.held_steps} steps: safe stop '
+                                        '(zero effort, joints braked)')
+        self.world.step(self.held)
+        self.fresh = False
+        self._publish_state()
+
+    def _publish_state(self) -> None:
+        stamp = ns_to_stamp(self.world.step_count * self.dt_ns)
+        state = self.world.arm_state()
+        if self.world.step_count % self.clock_period == 0:
+            self.clock_pub.publish(Clock(clock=stamp))
+        msg = self._joint_msg
+        msg.header.stamp = stamp
+        msg.position = state.position.tolist()
+        msg.velocity = state.velocity.tolist()
+        msg.effort = self.world.last_output.tolist()
+        self.joint_pub.publish(msg)
+        raw = self.world.raw_sensor()
+        wrench = WrenchStamped()
+        wrench.header.stamp = stamp
+        wrench.header.frame_id = 'jr3_sensor'
+        (wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z,
+         wrench.wrench.torque.x, wrench.wrench.torque.y, wrench.wrench.torque.z) = raw.tolist()
+        self.raw_pub.publish(wrench)
+        self.waiting_since = time.monotonic()
+
+    # --- execution ---------------------------------------------------------------------
+    def spin(self, executor) -> None:
+        """Run the node's clock: lockstep waits with timeouts, realtime a deadline loop."""
+        deadline = time.monotonic() + self.world.dt_s
+        try:
+            self._spin_loop(executor, deadline)
+        except RCLError:
+            if rclpy.ok():
+                raise           # a real failure; at shutdown the context is gone
+
+    def _spin_loop(self, executor, deadline: float) -> None:
+        while rclpy.ok():
+            if self.clock_mode == 'lockstep':
+                remaining = self.waiting_since + self.timeout_s - time.monotonic()
+                if remaining > 0.0:
+                    executor.spin_once(timeout_sec=remaining)
+                    continue
+                if self.controller_seen:
+                    self.misses += 1
+                    self.get_logger().warning(f'lockstep: no command for step '
+                                              f'{self.world.step_count} within '
+                                              f'{self.timeout_s} s ({self.misses} misses)',
+                                              throttle_duration_sec=1.0)
+                    self._advance()
+                else:
+                    self._publish_state()   # nobody answers yet: offer step k again
+                deadline = time.monotonic() + self.world.dt_s
+            else:
+                remaining = deadline - time.monotonic()
+                if remaining > 0.0:
+                    executor.spin_once(timeout_sec=remaining)
+                    continue
+                if not self.fresh and self.controller_seen:
+                    self.late += 1
+                self._advance()
+                deadline += self.world.dt_s
+                if time.monotonic() - deadline > 0.1:   # far behind: do not try to catch up
+                    deadline = time.monotonic() + self.world.dt_s
+
+    # --- services ----------------------------------------------------------------------
+    def _on_reset(self, request, response):
+        self.world.reset(self.initial_q)
+        self.held = np.zeros(4)
+        self.safe_stop = False
+        self.held_steps = 0
+        response.success = True
+        response.message = 'world reset to the initial joint positions, sim time 0'
+        self._publish_state()
+        return response
+
+    def _on_gripper(self, request, response):
+        try:
+            if request.data:
+                self.world.grasp_part()
+                response.message = 'part grasped'
+            else:
+                self.world.release_part()
+                response.message = 'part released'
+            response.success = True
+        except WorldError as error:
+            response.success = False
+            response.message = str(error)
+        return response
+
+    def _on_rcc_lock(self, request, response):
+        self.world.set_rcc_locked(request.data)
+        response.success = True
+        response.message = 'RCC locked' if request.data else 'RCC compliant'
+        return response
+
+    def _publish_diagnostics(self) -> None:
+        now = time.monotonic()
+        mark_time, mark_steps = self.rate_mark
+        if now > mark_time:
+            self.steps_per_s = (self.world.step_count - mark_steps) / (now - mark_time)
+        self.rate_mark = (now, self.world.step_count)
+        if self.safe_stop:
+            level, message = DiagnosticStatus.ERROR, 'safe stop: no valid commands'
+        elif not self.controller_seen:
+            level, message = DiagnosticStatus.WARN, 'waiting for a controller'
+        elif self.misses or self.rejected:
+            level, message = DiagnosticStatus.WARN, 'running; commands missed or rejected'
+        else:
+            level, message = DiagnosticStatus.OK, 'running'
+        publish_diagnostics(self, self.diag_pub, diagnostic_status(self, level=level,
+                            message=message, values={
+                                'clock_mode': self.clock_mode,
+                                'step': self.world.step_count,
+                                'sim_time_s': f'{self.world.time_s:.3f}',
+                                'steps_per_s': f'{self.steps_per_s:.1f}',
+                                'real_time_factor': f'{self.steps_per_s * self.world.dt_s:.3f}',
+                                'misses': self.misses,
+                                'late_commands': self.late,
+                                'rejected_commands': self.rejected,
+                                'safe_stop': self.safe_stop,
+                                'rcc_locked': self.world.rcc_locked,
+                                'part_grasped': self.world.grasped}))
+
+    def destroy_node(self) -> None:
+        """Close the world with the node."""
+        self.world.close()
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    """Entry point of the adept_sim executable."""
+    run_node(SimNode, args, spin=lambda node, executor: node.spin(executor))
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,325 @@
+"""The PyBullet world of the simulated AdeptOne: arm, end-effector stack, plant non-idealities.
+
+The world owns its PyBullet client (never the default one). Commands are actuator efforts
+(motor1, motor2 in N m, motor3 nut force in N, motor4 in N m); the nut-and-bolt coupling,
+the motor characteristics, saturation, friction and the gravity counterbalance are applied
+here, as the real robot applies them to a torque command.
+"""
+
+from dataclasses import dataclass
+import math
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from adept_nac.robot_model import JOINT_NAMES, parse_transmission
+from adept_sim.plant import PlantParams
+
+GRAVITY_M_S2 = 9.81
+RCC_JOINTS = ('rcc_x', 'rcc_y', 'rcc_tilt_x', 'rcc_tilt_y')
+SENSOR_JOINT = 'jr3_sensor_joint'
+# Holding forces of the brake and of the RCC lock: far above any effort the arm produces.
+BRAKE_EFFORT = (500.0, 500.0, 5000.0, 50.0)
+RCC_LOCK_EFFORT = 5000.0
+# Gear constraint stiffness (fraction of the error corrected per step, Bullet's ERP).
+GEAR_ERP = 0.2
+GEAR_MAX_FORCE = 1.0e5
+# A released part is re-grasped only when it sits this close to the gripper's part frame.
+REGRASP_DISTANCE_M = 0.005
+REGRASP_ANGLE_RAD = math.radians(5.0)
+
+
+class WorldError(RuntimeError):
+    """The world cannot do what was asked (bad state, bad argument)."""
+
+
+@dataclass(frozen=True)
+class ArmState:
+    """Joint positions and velocities of the four arm joints (rad, rad, m, rad)."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+
+
+class AdeptWorld:
+    """PyBullet simulation of the AdeptOne with the thesis' end-effector stack."""
+
+    def __init__(self, urdf_path: Path, plant: PlantParams, *, dt_s: float = 1e-3,
+                 substeps: int = 1, solver_iterations: int = 100, gui: bool = False) -> None:
+        if not (dt_s > 0.0 and math.isfinite(dt_s)):
+            raise WorldError(f'dt_s must be positive, got {dt_s}')
+        if substeps < 1:
+            raise WorldError(f'substeps must be >= 1, got {substeps}')
+        self.plant = plant
+        self.dt_s = float(dt_s)
+        self.substeps = int(substeps)
+        urdf_path = Path(urdf_path)
+        self.coupling = parse_transmission(urdf_path.read_text()).coupling
+        self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if self.client < 0:
+            raise WorldError('could not connect to PyBullet')
+        c = self.client
+        pb.setGravity(0.0, 0.0, -GRAVITY_M_S2, physicsClientId=c)
+        pb.setPhysicsEngineParameter(fixedTimeStep=self.dt_s / self.substeps,
+                                     numSolverIterations=solver_iterations,
+                                     enableConeFriction=1, deterministicOverlappingPairs=1,
+                                     physicsClientId=c)
+        plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
+        self.floor = pb.createMultiBody(0.0, plane, physicsClientId=c)
+        self.robot = pb.loadURDF(str(urdf_path), useFixedBase=True,
+                                 flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+        self.joint_index = {}
+        self.link_index = {}
+        for i in range(pb.getNumJoints(self.robot, physicsClientId=c)):
+            info = pb.getJointInfo(self.robot, i, physicsClientId=c)
+            self.joint_index[info[1].decode()] = i
+            self.link_index[info[12].decode()] = i
+            pb.setJointMotorControl2(self.robot, i, pb.VELOCITY_CONTROL, force=0.0,
+                                     physicsClientId=c)
+        self.arm = [self.joint_index[name] for name in JOINT_NAMES]
+        self.rcc = [self.joint_index[name] for name in RCC_JOINTS]
+        transmission = parse_transmission(urdf_path.read_text())
+        self.rotor = self.joint_index[transmission.rotor_joint]
+        gear = pb.createConstraint(self.robot, self.arm[2], self.robot, self.rotor,
+                                   pb.JOINT_GEAR, [0, 0, 1], [0, 0, 0], [0, 0, 0],
+                                   physicsClientId=c)
+        pb.changeConstraint(gear, gearRatio=self.coupling.lead_m_per_rad,
+                            maxForce=GEAR_MAX_FORCE, erp=GEAR_ERP, physicsClientId=c)
+        self.sensor_joint = self.joint_index[SENSOR_JOINT]
+        pb.enableJointForceTorqueSensor(self.robot, self.sensor_joint, True, physicsClientId=c)
+        # Bullet reports the joint reaction about the child's centre of mass.
+        self._sensor_com = np.array(pb.getDynamicsInfo(self.robot, self.sensor_joint,
+                                                       physicsClientId=c)[3])
+        self.part_link = self.link_index['part']
+        self.tcp_link = self.link_index['tcp']
+        self._part_dynamics = pb.getDynamicsInfo(self.robot, self.part_link, physicsClientId=c)
+        moving_mass = sum(pb.getDynamicsInfo(self.robot, i, physicsClientId=c)[0]
+                          for i in self._links_below(self.arm[2]))
+        # The counterbalance makes the J3 gravity load the plant's value (thesis: 51 N).
+        self.counterbalance_n = moving_mass * GRAVITY_M_S2 - plant.gravity_load_j3_n
+        self.step_count = 0
+        self.braked = False
+        self.rcc_locked = plant.rcc.locked_at_start
+        self.grasped = True
+        self.free_part = None
+        self._z_friction_prev_n = 0.0
+        self._external = None
+        self.last_output = np.zeros(4)
+        self.reset()
+
+    def _links_below(self, joint: int) -> list:
+        below = [joint]
+        for i in range(pb.getNumJoints(self.robot, physicsClientId=self.client)):
+            parent = pb.getJointInfo(self.robot, i, physicsClientId=self.client)[16]
+            if parent in below and i not in below:
+                below.append(i)
+        return below
+
+    def close(self) -> None:
+        """Disconnect the world's PyBullet client."""
+        if self.client is not None and pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        self.client = None
+
+    def reset(self, q: np.ndarray = None) -> None:
+        """Put the arm at rest at q (default: the home pose), the part grasped."""
+        c = self.client
+        q = np.array([0.0, math.pi / 2, -0.1, 0.0] if q is None else q, dtype=float)
+        if q.shape != (4,) or not np.all(np.isfinite(q)):
+            raise WorldError('reset needs four finite joint positions')
+        for index, value in zip(self.arm, q):
+            pb.resetJointState(self.robot, index, value, 0.0, physicsClientId=c)
+        pb.resetJointState(self.robot, self.rotor, -q[2] / self.coupling.lead_m_per_rad, 0.0,
+                           physicsClientId=c)
+        for index in self.rcc:
+            pb.resetJointState(self.robot, index, 0.0, 0.0, physicsClientId=c)
+        if not self.grasped:
+            self._grasp_part_link()
+        self.step_count = 0
+        self.braked = False
+        self._z_friction_prev_n = 0.0
+        self._external = None
+        self.last_output = np.zeros(4)
+
+    # --- state -------------------------------------------------------------------------
+    @property
+    def time_s(self) -> float:
+        """Simulated time: the step counter times the time step."""
+        return self.step_count * self.dt_s
+
+    def arm_state(self) -> ArmState:
+        """Positions and velocities of joint1..joint4."""
+        states = pb.getJointStates(self.robot, self.arm, physicsClientId=self.client)
+        return ArmState(np.array([s[0] for s in states]), np.array([s[1] for s in states]))
+
+    def link_pose(self, link: str) -> tuple:
+        """World position and xyzw quaternion of a link frame."""
+        state = pb.getLinkState(self.robot, self.link_index[link], computeForwardKinematics=1,
+                                physicsClientId=self.client)
+        return np.array(state[4]), np.array(state[5])
+
+    def sensor_wrench(self) -> np.ndarray:
+        """True wrench (Fx, Fy, Fz, Mx, My, Mz) the tool exerts on the sensor, sensor frame.
+
+        Moments are about the sensor frame's origin (the JR3 measuring plane).
+        """
+        reaction = np.array(pb.getJointState(self.robot, self.sensor_joint,
+                                             physicsClientId=self.client)[2])
+        force = -reaction[:3]
+        moment = -(reaction[3:] + np.cross(self._sensor_com, reaction[:3]))
+        return np.concatenate([force, moment])
+
+    def raw_sensor(self) -> np.ndarray:
+        """Raw gauge output: crosstalk @ true wrench + bias (what the JR3 board reads)."""
+        sensor = self.plant.sensor
+        return sensor.crosstalk @ self.sensor_wrench() + sensor.bias
+
+    # --- actuation ---------------------------------------------------------------------
+    def set_brake(self, braked: bool) -> None:
+        """Engage (safe stop: zero effort, joints held) or release the brakes."""
+        self.braked = bool(braked)
+
+    def set_rcc_locked(self, locked: bool) -> None:
+        """Lock the RCC (rigid) or free it (springs about its rest position)."""
+        self.rcc_locked = bool(locked)
+
+    def apply_external_force(self, force_base_n: np.ndarray, *, link: str = 'tcp') -> None:
+        """Push a link (default the peg tip) with a base-frame force during the next step."""
+        force = np.asarray(force_base_n, dtype=float)
+        if force.shape != (3,) or not np.all(np.isfinite(force)):
+            raise WorldError('an external force needs three finite components')
+        if link not in self.link_index:
+            raise WorldError(f"no link '{link}'")
+        self._external = (force, self.link_index[link])
+
+    def step(self, command: np.ndarray) -> None:
+        """Apply the actuator effort command for one control period and advance the world."""
+        command = np.asarray(command, dtype=float)
+        if command.shape != (4,) or not np.all(np.isfinite(command)):
+            raise WorldError('a command needs four finite actuator efforts')
+        for _ in range(self.substeps):
+            self._substep(command)
+        self.step_count += 1
+
+    def _substep(self, command: np.ndarray) -> None:
+        c = self.client
+        state = self.arm_state()
+        if self.braked:
+            output = np.zeros(4)
+        else:
+            output = self.plant.motor_output(command)
+        self.last_output = output
+        effort = self.coupling.joint_efforts(output)
+        effort[2] += self.counterbalance_n
+        actuator_velocity = self.coupling.actuator_positions(state.velocity)
+        if self.braked:
+            targets = np.zeros(4)
+            limits = np.array(BRAKE_EFFORT)
+        else:
+            # Friction acts on the actuators: for motor 3 on the nut travel psi3 = z - L q4,
+            # so the z joint's friction motor holds dz/dt at L dq4/dt (psi3 at rest).
+            targets = np.array([0.0, 0.0, self.coupling.lead_m_per_rad * state.velocity[3], 0.0])
+            limits = self.plant.friction.limit(actuator_velocity)
+            # The nut's friction reacts on the bolt through the screw (eq. 4.6, one step late).
+            effort[3] -= self.coupling.lead_m_per_rad * self._z_friction_prev_n
+        pb.setJointMotorControlArray(self.robot, self.arm, pb.VELOCITY_CONTROL,
+                                     targetVelocities=targets.tolist(), forces=limits.tolist(),
+                                     physicsClientId=c)
+        pb.setJointMotorControlArray(self.robot, self.arm, pb.TORQUE_CONTROL,
+                                     forces=effort.tolist(), physicsClientId=c)
+        self._apply_rcc()
+        if self._external is not None:
+            force, link = self._external
+            position = pb.getLinkState(self.robot, link, computeForwardKinematics=1,
+                                       physicsClientId=c)[4]
+            pb.applyExternalForce(self.robot, link, force.tolist(), position, pb.WORLD_FRAME,
+                                  physicsClientId=c)
+        pb.stepSimulation(physicsClientId=c)
+        applied = pb.getJointState(self.robot, self.arm[2], physicsClientId=c)[3]
+        self._z_friction_prev_n = 0.0 if self.braked else applied
+
+    def consume_external_force(self) -> None:
+        """Stop applying the external force set by apply_external_force."""
+        self._external = None
+
+    def _apply_rcc(self) -> None:
+        c = self.client
+        if self.rcc_locked:
+            pb.setJointMotorControlArray(self.robot, self.rcc, pb.POSITION_CONTROL,
+                                         targetPositions=[0.0] * 4,
+                                         forces=[RCC_LOCK_EFFORT] * 4, physicsClientId=c)
+            return
+        rcc = self.plant.rcc
+        states = pb.getJointStates(self.robot, self.rcc, physicsClientId=c)
+        stiffness = [rcc.lateral_stiffness_n_per_m] * 2 + [rcc.tilt_stiffness_nm_per_rad] * 2
+        damping = [rcc.lateral_damping_n_s_per_m] * 2 + [rcc.tilt_damping_nm_s_per_rad] * 2
+        springs = [-k * s[0] - b * s[1] for k, b, s in zip(stiffness, damping, states)]
+        pb.setJointMotorControlArray(self.robot, self.rcc, pb.VELOCITY_CONTROL,
+                                     forces=[0.0] * 4, physicsClientId=c)
+        pb.setJointMotorControlArray(self.robot, self.rcc, pb.TORQUE_CONTROL, forces=springs,
+                                     physicsClientId=c)
+
+    # --- gripper -----------------------------------------------------------------------
+    def release_part(self) -> None:
+        """Open the gripper: the part becomes a free body where it was."""
+        if not self.grasped:
+            raise WorldError('the gripper holds no part')
+        c = self.client
+        position, orientation = self.link_pose('part')
+        state = pb.getLinkState(self.robot, self.part_link, computeLinkVelocity=1,
+                                physicsClientId=c)
+        shapes = pb.getCollisionShapeData(self.robot, self.part_link, physicsClientId=c)
+        radius, length = float(shapes[0][3][1]), float(shapes[0][3][0])
+        collision = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=radius, height=length,
+                                            physicsClientId=c)
+        visual = pb.createVisualShape(pb.GEOM_CYLINDER, radius=radius, length=length,
+                                      physicsClientId=c)
+        mass = self._part_dynamics[0]
+        self.free_part = pb.createMultiBody(
+            mass, collision, visual, basePosition=position, baseOrientation=orientation,
+            baseInertialFramePosition=self._part_dynamics[3], physicsClientId=c)
+        pb.resetBaseVelocity(self.free_part, state[6], state[7], physicsClientId=c)
+        pb.changeDynamics(self.robot, self.part_link, mass=1e-4, physicsClientId=c)
+        pb.setCollisionFilterGroupMask(self.robot, self.part_link, 0, 0, physicsClientId=c)
+        self.grasped = False
+
+    def grasp_part(self) -> None:
+        """Close the gripper on the free part; it must sit in the gripper's part frame."""
+        if self.grasped:
+            raise WorldError('the gripper already holds the part')
+        c = self.client
+        position, orientation = self.link_pose('part')
+        free_position, free_orientation = pb.getBasePositionAndOrientation(
+            self.free_part, physicsClientId=c)
+        distance = float(np.linalg.norm(np.array(free_position) - position))
+        relative = pb.getDifferenceQuaternion(orientation, free_orientation)
+        angle = 2.0 * math.acos(min(1.0, abs(relative[3])))
+        if distance > REGRASP_DISTANCE_M or angle > REGRASP_ANGLE_RAD:
+            raise WorldError(f'no part within reach of the gripper (part {distance * 1e3:.1f}'
+                             f' mm, {math.degrees(angle):.1f} deg away)')
+        self._grasp_part_link()
+
+    def _grasp_part_link(self) -> None:
+        c = self.client
+        if self.free_part is not None:
+            pb.removeBody(self.free_part, physicsClientId=c)
+            self.free_part = None
+        pb.changeDynamics(self.robot, self.part_link, mass=self._part_dynamics[0],
+                          physicsClientId=c)
+        pb.setCollisionFilterGroupMask(self.robot, self.part_link, 1, 0xFFFF, physicsClientId=c)
+        self.grasped = True
+
+    # --- scene -------------------------------------------------------------------------
+    def add_box(self, half_extents_m: tuple, position_m: tuple, *, mass_kg: float = 0.0,
+                lateral_friction: float = 0.5) -> int:
+        """Add a box (static when mass is 0), e.g. a rigid plate to press on."""
+        c = self.client
+        shape = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half_extents_m,
+                                        physicsClientId=c)
+        visual = pb.createVisualShape(pb.GEOM_BOX, halfExtents=half_extents_m,
+                                      physicsClientId=c)
+        body = pb.createMultiBody(mass_kg, shape, visual, basePosition=position_m,
+                                  physicsClientId=c)
+        pb.changeDynamics(body, -1, lateralFriction=lateral_friction, physicsClientId=c)
+        return body

@@ -1,0 +1,1 @@
+"""The task level: automata, assemblies, recording, bring-up and the demo."""
