@@ -110,7 +110,7 @@
   <!-- RCC: floating plate, laterally compliant, tilting about a remote centre at the peg tip
        (0.18 m below the lateral stage), stiff in z. Springs and lock are applied by the plant. -->
   <joint name="rcc_x" type="prismatic">
-    <parent link="jr3_sensor"/><child link="rcc_stage_x"/><origin xyz="0 0 -0.02"/><axis xyz="1 0 0"/>
+    <parent link="jr3_sensor"/><child link="rcc_stage_x"/><origin xyz="0 0 -0.02" rpy="0 0 -0.5235988"/><axis xyz="1 0 0"/>
     <limit lower="-0.003" upper="0.003" effort="1000" velocity="1.0"/>
   </joint>
   <link name="rcc_stage_x">

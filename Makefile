@@ -1,0 +1,40 @@
+# One entry point for users and CI. `make demo` and `make test` set everything up first.
+PYTHON ?= python3.11
+VENV := .venv
+BIN := $(VENV)/bin
+SOURCES := $(shell find adept_sim adept_nac assembly_supervisor config urdf scripts resource \
+             -type f ! -name '*.pyc') setup.py setup.cfg package.xml
+# The venv is the ament prefix: `ros2 run` and ament_index find the package there.
+export AMENT_PREFIX_PATH := $(abspath $(VENV))
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+
+.PHONY: venv install demo test bench lint clean
+
+venv: $(VENV)/.stamp-deps
+
+$(VENV)/.stamp-deps: requirements.txt requirements-dev.txt
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -c 'import sys; assert sys.version_info[:2] == (3, 11), sys.version'
+	$(BIN)/pip install -q --upgrade 'pip==25.3' 'setuptools==80.9.0' 'wheel==0.45.1'
+	$(BIN)/pip install -q -r requirements.txt -r requirements-dev.txt
+	touch $@
+
+# A regular (non-editable) install: it is the one that installs data_files (share/, lib/).
+install: $(VENV)/.stamp-install
+
+$(VENV)/.stamp-install: $(VENV)/.stamp-deps $(SOURCES)
+	$(BIN)/pip install -q --no-deps --no-build-isolation --force-reinstall .
+	rm -rf build *.egg-info
+	touch $@
+
+demo: install
+	$(BIN)/demo
+
+test: install
+	$(BIN)/python -m pytest -q test
+
+bench: install
+	$(BIN)/python bench/lockstep.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -1,0 +1,110 @@
+"""Run the node graph as real processes in an isolated ROS domain, and talk to it.
+
+Used by the demo, the graph tests and the benchmarks: every graph gets its own
+ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and every process started is
+stopped on exit, also on failure.
+"""
+
+import itertools
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+_counter = itertools.count()
+STOP_TIMEOUT_S = 10.0
+
+
+def isolated_domain_id() -> int:
+    """A domain id unlikely to be used by another graph on this machine (1..100)."""
+    return 1 + (os.getpid() * 13 + next(_counter) * 7) % 100
+
+
+def isolated_env(domain_id: int) -> dict:
+    """Environment of an isolated graph: own domain, localhost discovery only."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    return env
+
+
+class GraphProcess:
+    """bringup (or another node command) as a child process group; a context manager."""
+
+    def __init__(self, *, domain_id: int, args: list = (), command: list = None,
+                 log_path: str = None) -> None:
+        self.domain_id = domain_id
+        self.command = command or [sys.executable, '-m', 'assembly_supervisor.bringup']
+        self.command = list(self.command) + list(args)
+        self.log_path = log_path
+        self.process = None
+        self._log = None
+
+    def __enter__(self) -> 'GraphProcess':
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def start(self) -> None:
+        """Start the command in its own process group."""
+        self._log = open(self.log_path, 'w') if self.log_path else subprocess.DEVNULL
+        self.process = subprocess.Popen(self.command, env=isolated_env(self.domain_id),
+                                        stdout=self._log, stderr=subprocess.STDOUT,
+                                        start_new_session=True)
+
+    def alive(self) -> bool:
+        """Whether the process still runs."""
+        return self.process is not None and self.process.poll() is None
+
+    def stop(self) -> None:
+        """SIGINT the group, then SIGKILL whatever is left."""
+        if self.process is None:
+            return
+        for sig, wait_s in ((signal.SIGINT, STOP_TIMEOUT_S), (signal.SIGKILL, STOP_TIMEOUT_S)):
+            try:
+                os.killpg(self.process.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.process.wait(timeout=wait_s)
+                # The group may hold children that outlive bringup: make sure they are gone.
+                os.killpg(self.process.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                break
+            except subprocess.TimeoutExpired:
+                continue
+            break
+        if self._log not in (None, subprocess.DEVNULL):
+            self._log.close()
+
+
+def pose_errors(reached: np.ndarray, target: np.ndarray) -> tuple:
+    """Position error (m) and yaw error (rad, wrapped) between two (x, y, z, yaw) poses."""
+    position = float(np.linalg.norm(np.asarray(reached[:3]) - np.asarray(target[:3])))
+    yaw = math.remainder(float(reached[3] - target[3]), 2.0 * math.pi)
+    return position, abs(yaw)
+
+
+def make_client(domain_id: int):
+    """A client node in this process on the graph's domain (rclpy initialised here)."""
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    from assembly_supervisor.graph_client import GraphClient
+    return GraphClient()
+
+
+def wait_for(predicate, client, timeout_s: float, period_s: float = 0.02) -> bool:
+    """Spin the client until predicate() holds or the wall-clock timeout passes."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        client.spin_once(period_s)
+        if predicate():
+            return True
+    return False

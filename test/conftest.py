@@ -1,0 +1,46 @@
+"""Shared fixtures: the installed robot description, plant and a world factory."""
+
+import numpy as np
+import pytest
+
+from adept_nac.control import IdentifiedParams
+from adept_nac.resources import share_file
+from adept_nac.robot_model import RobotModel
+from adept_sim.plant import load_plant
+from adept_sim.world import AdeptWorld
+
+
+@pytest.fixture(scope='session')
+def urdf_path():
+    return share_file('urdf/adept_one.urdf')
+
+
+@pytest.fixture(scope='session')
+def model(urdf_path):
+    return RobotModel.from_file(urdf_path)
+
+
+@pytest.fixture(scope='session')
+def plant():
+    return load_plant(share_file('config/plant.yaml'))
+
+
+@pytest.fixture(scope='session')
+def ident():
+    return IdentifiedParams.load(share_file('config/identified.yaml'))
+
+
+@pytest.fixture
+def make_world(urdf_path, plant):
+    worlds = []
+
+    def factory(plant_params=None, q=None):
+        world = AdeptWorld(urdf_path, plant_params or plant)
+        if q is not None:
+            world.reset(np.asarray(q, float))
+        worlds.append(world)
+        return world
+
+    yield factory
+    for world in worlds:
+        world.close()

@@ -1,0 +1,147 @@
+"""The simulated plant shows the configured non-idealities (thesis ch. 3)."""
+
+import copy
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from adept_nac.control import JointPd, motor_correction, PdGains
+from adept_nac.resources import share_file
+from adept_sim.plant import MotorCurve, plant_from_dict, PlantConfigError
+
+DT = 1e-3
+POSE_90 = [0.0, math.pi / 2, -0.1, 0.0]
+SWEEP_GAINS = dict(kp=[6000.0, 3000.0, 40000.0, 60.0], kd=[390.0, 160.0, 1700.0, 1.4],
+                   ki=[0.0] * 4, integral_limit=[0.0] * 4)
+
+
+def plant_dict():
+    return yaml.safe_load(share_file('config/plant.yaml').read_text())
+
+
+def frictionless(plant):
+    data = plant_dict()
+    data['friction'] = {k: ([1.0] * 4 if k == 'stribeck_velocity' else [0.0] * 4)
+                        for k in data['friction']}
+    return plant_from_dict(data)
+
+
+def actuator_pd(world, ident, *, target, max_velocity, steps):
+    """PD in actuator coordinates with gravity feed-forward; returns motor outputs, psi."""
+    coupling = world.coupling
+    pd = JointPd(PdGains.create(max_velocity=max_velocity, **SWEEP_GAINS), DT)
+    state = world.arm_state()
+    pd.reset(coupling.actuator_positions(state.position))
+    pd.set_target(np.asarray(target, float))
+    outputs, positions = [], []
+    for _ in range(steps):
+        state = world.arm_state()
+        psi = coupling.actuator_positions(state.position)
+        effort = pd.update(psi, coupling.actuator_positions(state.velocity)) \
+            + ident.gravity_load
+        world.step(motor_correction(effort, ident))
+        outputs.append(world.last_output.copy())
+        positions.append(psi)
+    return np.array(outputs), np.array(positions)
+
+
+def test_motor_curve_is_odd_and_extrapolates():
+    curve = MotorCurve((0.0, 3.0, 4.0), (0.0, 0.0, 1.0))
+    assert curve(2.0) == 0.0
+    assert curve(10.0) == pytest.approx(7.0)
+    assert curve(-10.0) == pytest.approx(-7.0)
+
+
+@pytest.mark.parametrize('edit, message', [
+    (lambda d: d['friction'].update(coulomb=[1.0, 2.0]), "'coulomb' needs 4 values"),
+    (lambda d: d['friction'].update(static=[0.0] * 4), 'static friction must be at least'),
+    (lambda d: d['friction'].update(viscous=[float('nan')] * 4), "'viscous' must be finite"),
+    (lambda d: d['motor_output']['motor1'].update(command=[0.0, -1.0, 4.0]), 'increasing'),
+    (lambda d: d.pop('rcc'), "missing key 'rcc'"),
+])
+def test_bad_plant_files_are_refused(edit, message):
+    data = copy.deepcopy(plant_dict())
+    edit(data)
+    with pytest.raises(PlantConfigError, match=message):
+        plant_from_dict(data)
+
+
+@pytest.mark.parametrize('speed', [0.05, 0.3])
+def test_joint1_sweep_shows_the_configured_friction(make_world, plant, ident, speed):
+    world = make_world(q=[-1.5, math.pi / 2, -0.1, 0.0])
+    steps = int(1.5 / speed / DT)
+    outputs, _ = actuator_pd(world, ident, target=[1.5, math.pi / 2, -0.1, 0.0],
+                             max_velocity=[speed, 1.0, 0.2, 3.0], steps=steps)
+    steady = outputs[steps // 3: -steps // 10, 0]
+    expected = plant.friction.limit(np.array([speed, 0, 0, 0]))[0]
+    assert np.mean(steady) == pytest.approx(expected, rel=0.05)
+
+
+def test_joint3_sweeps_separate_gravity_and_friction(make_world, plant, ident):
+    speed = 0.02
+    results = {}
+    for direction, (start, end) in {'up': (-0.18, -0.02), 'down': (-0.02, -0.18)}.items():
+        world = make_world(q=[0.0, math.pi / 2, start, 0.0])
+        steps = int(abs(end - start) / speed / DT)
+        outputs, _ = actuator_pd(world, ident, target=[0.0, math.pi / 2, end, 0.0],
+                                 max_velocity=[1.0, 1.0, speed, 3.0], steps=steps)
+        results[direction] = np.mean(outputs[steps // 3: -steps // 10, 2])
+    gravity = (results['up'] + results['down']) / 2
+    friction = (results['up'] - results['down']) / 2
+    assert gravity == pytest.approx(plant.gravity_load_j3_n, rel=0.05)
+    assert friction == pytest.approx(plant.friction.limit(np.array([0, 0, speed, 0]))[2],
+                                     rel=0.05)
+
+
+def acceleration(world, command, joint, steps=20):
+    start = world.arm_state().velocity[joint]
+    for _ in range(steps):
+        world.step(np.asarray(command, float))
+    return (world.arm_state().velocity[joint] - start) / (steps * DT)
+
+
+def test_dead_bands_appear_in_the_effort_to_motion_relation(make_world, plant, model, ident):
+    h = model.inertia(np.array(POSE_90))
+    hold = motor_correction(ident.gravity_load, ident)   # motors 3 and 4 hold z and the bolt
+    for joint, dead_band in ((0, 3.0), (1, 2.0)):
+        inside = hold.copy()
+        inside[joint] = 0.9 * dead_band
+        world = make_world(frictionless(plant), q=POSE_90)
+        assert acceleration(world, inside, joint) == pytest.approx(0.0, abs=1e-3)
+        outside = inside.copy()
+        outside[joint] = dead_band + 4.0
+        world = make_world(frictionless(plant), q=POSE_90)
+        net = np.zeros(4)
+        net[joint] = 4.0                   # command minus the dead band; the other joints free
+        expected = np.linalg.solve(h, net)[joint]
+        assert acceleration(world, outside, joint) == pytest.approx(expected, rel=0.05)
+
+
+def test_joint3_output_is_the_command_over_0_75(make_world, plant):
+    world = make_world(frictionless(plant), q=POSE_90)
+    command = [0.0, 0.0, 60.0, 0.0]
+    expected = (60.0 / 0.75 - plant.gravity_load_j3_n) / 18.0
+    assert acceleration(world, command, 2) == pytest.approx(expected, rel=0.05)
+
+
+def test_turning_joint4_with_joint3_held_moves_z_by_the_screw_lead(make_world, ident):
+    world = make_world(q=[0.0, math.pi / 2, -0.15, -3.0])
+    z_start = world.arm_state().position[2]
+    psi = world.coupling.actuator_positions(world.arm_state().position)
+    target = psi + np.array([0.0, 0.0, 0.0, 2 * math.pi])
+    actuator_pd(world, ident, target=target, max_velocity=[1.0, 1.0, 0.2, 3.0], steps=3500)
+    state = world.arm_state()
+    lead = world.coupling.lead_m_per_rad * 2 * math.pi
+    assert state.position[3] - (-3.0) == pytest.approx(2 * math.pi, abs=0.01)
+    assert state.position[2] - z_start == pytest.approx(lead, rel=0.02)
+
+
+def test_the_brake_holds_the_arm_with_zero_effort(make_world):
+    world = make_world(q=POSE_90)
+    world.set_brake(True)
+    for _ in range(500):
+        world.step(np.array([30.0, -30.0, 0.0, 4.0]))
+    assert np.all(world.last_output == 0.0)
+    np.testing.assert_allclose(world.arm_state().position, POSE_90, atol=1e-4)
