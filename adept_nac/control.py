@@ -151,7 +151,7 @@ class JointPd:
         self.integral = np.zeros(4)
 
     def set_target(self, q_target: np.ndarray) -> None:
-        """New joint target; the reference ramps toward it."""
+        """Set a new joint target; the reference ramps toward it."""
         self.target = np.array(q_target, dtype=float)
 
     def update(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:

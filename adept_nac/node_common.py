@@ -28,7 +28,7 @@ NANOSECONDS = 1_000_000_000
 
 def describe(text: str, *, read_only: bool = False, low: float = None, high: float = None,
              integer: bool = False) -> ParameterDescriptor:
-    """A ParameterDescriptor with a description and, for scalars, a range."""
+    """Build a ParameterDescriptor with a description and, for scalars, a range."""
     descriptor = ParameterDescriptor(description=text, read_only=read_only)
     if low is not None and high is not None:
         if integer:
@@ -56,12 +56,12 @@ def all_finite(values) -> bool:
 
 
 def accept() -> SetParametersResult:
-    """An accepting on-set-parameters result."""
+    """Return an accepting on-set-parameters result."""
     return SetParametersResult(successful=True)
 
 
 def refuse(reason: str) -> SetParametersResult:
-    """A refusing on-set-parameters result with its reason."""
+    """Return a refusing on-set-parameters result with its reason."""
     return SetParametersResult(successful=False, reason=reason)
 
 
@@ -107,8 +107,11 @@ class StampSync:
 
 
 def spin_executor(executor, period_s: float = 0.1) -> None:
-    """Spin until shutdown with spin_once: EventsExecutor.spin() of rclpy 7.1.6 busy-loops
-    at 100% CPU, never fires timers and ignores shutdown (measured here)."""
+    """Spin until shutdown with spin_once.
+
+    EventsExecutor.spin() of rclpy 7.1.6 busy-loops at 100% CPU, never fires timers and
+    ignores shutdown (measured here); spin_once with a timeout does none of that.
+    """
     try:
         while rclpy.ok():
             executor.spin_once(timeout_sec=period_s)
@@ -119,7 +122,7 @@ def spin_executor(executor, period_s: float = 0.1) -> None:
 
 def run_node(factory: Callable[[], Node], args=None,
              spin: Callable[[Node, object], None] = None) -> None:
-    """The Jazzy main idiom: init, create, spin an EventsExecutor, clean up in finally."""
+    """Run a node the Jazzy way: init, create, spin an EventsExecutor, clean up in finally."""
     from rclpy.experimental import EventsExecutor
     rclpy.init(args=args)
     node = None

@@ -151,19 +151,19 @@ class RobotModel:
         return np.array([position[0], position[1], position[2], yaw])
 
     def jacobian(self, q: np.ndarray) -> np.ndarray:
-        """The 4x4 Jacobian d(x, y, z, yaw)/dq of the tip frame."""
+        """Return the 4x4 Jacobian d(x, y, z, yaw)/dq of the tip frame."""
         q = np.asarray(q, dtype=float)
         full = pin.computeFrameJacobian(self.model, self.data, q, self.tip_id,
                                         pin.LOCAL_WORLD_ALIGNED)
         return full[[0, 1, 2, 5], :]
 
     def inertia(self, q: np.ndarray) -> np.ndarray:
-        """Joint-space inertia matrix H(q) with the reflected rotor inertia (symmetric)."""
+        """Return the symmetric joint-space inertia H(q), reflected rotor inertia included."""
         h = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
         return np.triu(h) + np.triu(h, 1).T
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
-        """Joint efforts that hold the arm against gravity (the URDF's masses)."""
+        """Return the joint efforts that hold the arm up (from the URDF's masses)."""
         return pin.computeGeneralizedGravity(self.model, self.data, np.asarray(q, dtype=float))
 
     def within_limits(self, q: np.ndarray) -> bool:

@@ -22,7 +22,7 @@ class FtConfigError(ValueError):
 
 
 def seeded_rng(seed: int, stream: int) -> np.random.Generator:
-    """Generator for one consumer (`stream`) of the common `seed`."""
+    """Return the generator of one consumer (`stream`) of the common `seed`."""
     return np.random.default_rng(np.random.SeedSequence([int(seed), int(stream)]))
 
 

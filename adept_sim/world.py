@@ -160,7 +160,9 @@ class AdeptWorld:
         return np.array(state[4]), np.array(state[5])
 
     def sensor_wrench(self) -> np.ndarray:
-        """True wrench (Fx, Fy, Fz, Mx, My, Mz) the tool exerts on the sensor, sensor frame.
+        """Return the true wrench (Fx, Fy, Fz, Mx, My, Mz) of the tool on the sensor.
+
+        Sensor frame.
 
         Moments are about the sensor frame's origin (the JR3 measuring plane).
         """

@@ -38,7 +38,7 @@ def parse_args(argv=None) -> argparse.Namespace:
 
 
 def params_files(args: argparse.Namespace) -> list:
-    """The package defaults first, then the user's files (later files win)."""
+    """List the parameter files: package defaults, then the user's (later ones win)."""
     files = [] if args.no_default_params else [str(share_file('config/ft_sensor.yaml'))]
     for path in args.params_file:
         if not os.path.isfile(path):

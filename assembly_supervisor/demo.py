@@ -38,8 +38,12 @@ def run(targets=TARGETS, *, bringup_args=(), timeout_s: float = 60.0, out=sys.st
     with GraphProcess(domain_id=domain, args=list(bringup_args)):
         client = make_client(domain)
         try:
-            if not wait_for(lambda: client.joint_state is not None, client, timeout_s):
-                raise RuntimeError('the graph did not publish /joint_states')
+            def ready():
+                return (client.joint_state is not None
+                        and client.attractor_pub.get_subscription_count() > 0)
+            if not wait_for(ready, client, timeout_s):
+                raise RuntimeError('the graph did not come up (no /joint_states or no '
+                                   'subscriber on /nac/attractor)')
             for target in targets:
                 start = time.monotonic()
                 client.send_attractor(target)

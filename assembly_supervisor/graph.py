@@ -20,7 +20,7 @@ STOP_TIMEOUT_S = 10.0
 
 
 def isolated_domain_id() -> int:
-    """A domain id unlikely to be used by another graph on this machine (1..100)."""
+    """Pick a domain id unlikely to be used by another graph on this machine (1..100)."""
     return 1 + (os.getpid() * 13 + next(_counter) * 7) % 100
 
 
@@ -93,7 +93,7 @@ def pose_errors(reached: np.ndarray, target: np.ndarray) -> tuple:
 
 
 def make_client(domain_id: int):
-    """A client node in this process on the graph's domain (rclpy initialised here)."""
+    """Create a client node in this process on the graph's domain (rclpy initialised here)."""
     os.environ['ROS_DOMAIN_ID'] = str(domain_id)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     from assembly_supervisor.graph_client import GraphClient

@@ -53,7 +53,7 @@ class GraphClient(Node):
         self.executor_.spin_once(timeout_sec=timeout_s)
 
     def tip_pose(self) -> np.ndarray:
-        """Current (x, y, z, yaw) of the TCP from the latest joint state."""
+        """Return the current (x, y, z, yaw) of the TCP from the latest joint state."""
         return self.model.forward_kinematics(self.joint_state[0])
 
     def send_attractor(self, pose, *, stamp_ns: int = 0) -> None:

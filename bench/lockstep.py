@@ -1,0 +1,92 @@
+"""Free-space lockstep benchmark: steps/s and real-time factor of the graph.
+
+Measures (1) pure physics + control in one Python loop (no ROS), (2) the graph as separate
+processes, (3) the graph with --single-process; the messaging overhead per step is the graph
+time per step minus the pure time per step. Prints a table, then one JSON line.
+"""
+
+import json
+import math
+import sys
+import time
+
+import numpy as np
+
+from adept_nac.control import actuator_command, IdentifiedParams, JointPd, PdGains
+from adept_nac.controller_node import DEFAULT_GAINS
+from adept_nac.resources import share_file
+from adept_nac.robot_model import RobotModel
+from adept_sim.plant import load_plant
+from adept_sim.world import AdeptWorld
+from assembly_supervisor.graph import GraphProcess, isolated_domain_id, make_client, wait_for
+
+PURE_STEPS = 5000
+WINDOW_S = 10.0
+
+
+def pure_rate() -> float:
+    """Physics + PD + motor corrections, no messaging."""
+    world = AdeptWorld(share_file('urdf/adept_one.urdf'), load_plant(share_file(
+        'config/plant.yaml')))
+    model = RobotModel.from_file(share_file('urdf/adept_one.urdf'))
+    ident = IdentifiedParams.load(share_file('config/identified.yaml'))
+    gains = dict(DEFAULT_GAINS)
+    pd = JointPd(PdGains.create(max_velocity=gains.pop('max_joint_velocity'), **gains), 1e-3)
+    pd.set_target(np.array([0.3, math.pi / 2 - 0.5, -0.12, 1.0]))
+    start = time.perf_counter()
+    for _ in range(PURE_STEPS):
+        state = world.arm_state()
+        world.step(actuator_command(pd.update(state.position, state.velocity), model.coupling,
+                                    ident))
+    rate = PURE_STEPS / (time.perf_counter() - start)
+    world.close()
+    return rate
+
+
+def graph_rate(args: list) -> float:
+    """Steps per wall second over a window, read from /diagnostics (1 Hz, no 1 kHz topic)."""
+    domain = isolated_domain_id()
+    with GraphProcess(domain_id=domain, args=args):
+        client = make_client(domain)
+        client.destroy_subscription(next(s for s in client.subscriptions
+                                         if s.topic_name == '/joint_states'))
+        try:
+            def step():
+                return int(client.diagnostics.get('/adept_sim', {}).get('step', 0))
+            assert wait_for(lambda: step() > 1000, client, 60.0), 'graph did not start'
+            first, t0 = step(), time.monotonic()
+            wait_for(lambda: time.monotonic() - t0 > WINDOW_S, client, WINDOW_S + 5)
+            last, t1 = step(), time.monotonic()
+        finally:
+            client.close()
+    # diagnostics arrive once per second: the count is exact, the window +-1 s / WINDOW_S.
+    return (last - first) / (t1 - t0)
+
+
+def main() -> None:
+    """Run the three measurements and print the table and the JSON line."""
+    pure = pure_rate()
+    separate = graph_rate([])
+    single = graph_rate(['--single-process'])
+    rows = [('pure physics + control (no ROS)', pure, None),
+            ('graph, separate processes', separate, 1500.0),
+            ('graph, --single-process', single, 4000.0)]
+    print(f"{'configuration':<36}{'steps/s':>10}{'RTF':>8}{'target':>9}")
+    for name, rate, target in rows:
+        print(f'{name:<36}{rate:>10.0f}{rate / 1000:>8.2f}'
+              f"{'' if target is None else f'{target:>9.0f}'}")
+    overhead = {name: (1 / rate - 1 / pure) * 1e3 for name, rate in
+                (('separate', separate), ('single', single))}
+    print(f"messaging overhead per step: separate {overhead['separate']:.3f} ms, "
+          f"single {overhead['single']:.3f} ms")
+    print(json.dumps({'pure_steps_per_s': round(pure), 'separate_steps_per_s': round(separate),
+                      'single_steps_per_s': round(single),
+                      'separate_rtf': round(separate / 1000, 3),
+                      'single_rtf': round(single / 1000, 3),
+                      'overhead_ms_separate': round(overhead['separate'], 3),
+                      'overhead_ms_single': round(overhead['single'], 3)}))
+    sys.stdout.flush()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,133 @@
+"""End-to-end: the graph as real processes in an isolated domain."""
+
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from assembly_supervisor import demo
+from assembly_supervisor.graph import GraphProcess, isolated_domain_id, make_client, wait_for
+
+TIMEOUT_S = 60.0
+
+
+@pytest.fixture
+def client_for():
+    clients = []
+
+    def factory(domain, **kwargs):
+        client = make_client(domain)
+        client.record = kwargs.get('record', False)
+        clients.append(client)
+        return client
+
+    yield factory
+    for client in clients:
+        client.close()
+
+
+def test_the_robot_reaches_three_cartesian_targets():
+    rows = demo.run(timeout_s=TIMEOUT_S)
+    for row in rows:
+        assert row['ok'], row
+        assert row['position_error_mm'] < 1.0 and row['yaw_error_deg'] < 0.5
+
+
+def record_run(tmp_path, client_for, seed):
+    params = tmp_path / f'seed{seed}.yaml'
+    params.write_text(f"""/**:
+  ros__parameters:
+    seed: {seed}
+nac_controller:
+  ros__parameters:
+    initial_target: [0.45, 0.35, 0.22, 0.5]
+    max_joint_velocity: [0.3, 0.3, 0.05, 0.5]
+""")
+    domain = isolated_domain_id()
+    with GraphProcess(domain_id=domain, args=['--params-file', str(params)]):
+        client = client_for(domain, record=True)
+        assert wait_for(lambda: client.stamp_ns is not None and client.stamp_ns > 2.5e9,
+                        client, TIMEOUT_S)
+        client.record = False
+    return client.trajectory
+
+
+def test_the_same_seed_gives_identical_joint_trajectories(tmp_path, client_for):
+    first = record_run(tmp_path, client_for, seed=5)
+    second = record_run(tmp_path, client_for, seed=5)
+    common = sorted(s for s in set(first) & set(second) if 1.0e9 <= s <= 2.5e9)
+    assert len(common) > 1000            # most of the 1.5 s window, step by step
+    start = first[common[0]]
+    assert np.linalg.norm(np.subtract(first[common[-1]], start)) > 0.05   # it moved
+    for stamp in common:
+        assert first[stamp] == second[stamp], stamp
+
+
+def node_command(module):
+    return [sys.executable, '-m', module, '--ros-args', '-p', 'lockstep_timeout_s:=0.02',
+            '-p', 'command_hold_steps:=10']
+
+
+def test_a_killed_controller_gives_misses_then_the_safe_stop(client_for):
+    domain = isolated_domain_id()
+    modules = ('adept_sim.sim_node', 'adept_sim.ft_sensor_node', 'adept_nac.controller_node')
+    graphs = [GraphProcess(domain_id=domain, command=node_command(m)[:3]
+                           + (node_command(m)[3:] if m == 'adept_sim.sim_node' else []))
+              for m in modules]
+    try:
+        for graph in graphs:
+            graph.start()
+        client = client_for(domain)
+        sim = '/adept_sim'
+
+        def running():
+            return client.diagnostics.get(sim, {}).get('_message') == 'running'
+        assert wait_for(running, client, TIMEOUT_S)
+        os.killpg(graphs[2].process.pid, signal.SIGKILL)
+
+        def stopped():
+            status = client.diagnostics.get(sim, {})
+            return status.get('safe_stop') == 'True' and int(status.get('misses', 0)) > 10
+        assert wait_for(stopped, client, TIMEOUT_S), client.diagnostics.get(sim)
+
+        # bad commands are rejected and counted
+        from sensor_msgs.msg import JointState
+        bad = [JointState(name=['joint1', 'joint2', 'joint3', 'joint4'],
+                          effort=[0.0, float('nan'), 0.0, 0.0]),
+               JointState(name=['a', 'b', 'c', 'd'], effort=[0.0] * 4),
+               JointState(name=['joint1', 'joint2', 'joint3'], effort=[0.0] * 3)]
+        for msg in bad:
+            client.command_pub.publish(msg)
+        assert wait_for(lambda: int(client.diagnostics[sim].get('rejected_commands', 0)) >= 3,
+                        client, TIMEOUT_S), client.diagnostics[sim]
+        assert client.diagnostics[sim]['safe_stop'] == 'True'
+    finally:
+        for graph in graphs:
+            graph.stop()
+
+
+def test_bringup_says_which_child_died(tmp_path):
+    log = tmp_path / 'bringup.log'
+    graph = GraphProcess(domain_id=isolated_domain_id(), log_path=str(log))
+    with graph:
+        assert wait_for_child(graph.process.pid, 'controller_node')
+        subprocess.run(['pkill', '-KILL', '-P', str(graph.process.pid), '-f',
+                        'controller_node'], check=True)
+        graph.process.wait(timeout=30)
+    assert graph.process.returncode == 1
+    assert 'nac_controller exited with code -9; stopping the others' in log.read_text()
+
+
+def wait_for_child(pid, pattern, timeout_s=TIMEOUT_S):
+    import time
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        found = subprocess.run(['pgrep', '-P', str(pid), '-f', pattern], capture_output=True)
+        if found.returncode == 0:
+            time.sleep(2.0)      # let it come up fully
+            return True
+        time.sleep(0.1)
+    return False

@@ -1,0 +1,70 @@
+"""Nodes with real rclpy in this process: invalid parameters are refused with a reason."""
+
+import os
+
+import pytest
+import rclpy
+from rclpy.parameter import Parameter
+
+from assembly_supervisor.graph import isolated_domain_id
+
+
+@pytest.fixture(scope='module')
+def ros():
+    os.environ['ROS_DOMAIN_ID'] = str(isolated_domain_id())
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+@pytest.fixture
+def node(ros, request):
+    created = request.param()
+    yield created
+    created.destroy_node()
+
+
+def sim():
+    from adept_sim.sim_node import SimNode
+    return SimNode()
+
+
+def controller():
+    from adept_nac.controller_node import ControllerNode
+    return ControllerNode()
+
+
+def sensor():
+    from adept_sim.ft_sensor_node import FtSensorNode
+    return FtSensorNode()
+
+
+def refused(node, name, value):
+    result = node.set_parameters([Parameter(name, value=value)])[0]
+    assert not result.successful
+    return result.reason
+
+
+@pytest.mark.parametrize('node', [sim], indirect=True)
+def test_unknown_clock_mode_is_refused(node):
+    assert refused(node, 'clock_mode', 'warp') == \
+        "clock_mode must be one of lockstep, realtime; got 'warp'"
+    assert node.set_parameters([Parameter('clock_mode', value='realtime')])[0].successful
+
+
+@pytest.mark.parametrize('node', [controller], indirect=True)
+def test_bad_gains_are_refused(node):
+    assert refused(node, 'kp', [100.0, -1.0, 5.0, 1.0]) == 'kp must be positive'
+    assert refused(node, 'kd', [1.0, 2.0]) == 'kd needs 4 values, got 2'
+    assert refused(node, 'ki', [1.0, float('nan'), 1.0, 1.0]) == 'ki must be finite'
+    assert refused(node, 'mode', 'magic') == "unknown mode 'magic'; available: pd"
+    assert node.set_parameters([Parameter('kp', value=[1.0, 2.0, 3.0, 4.0])])[0].successful
+    assert node.pending_gains is not None and list(node.pending_gains.kp) == [1, 2, 3, 4]
+
+
+@pytest.mark.parametrize('node', [sensor], indirect=True)
+def test_bad_sensor_parameters_are_refused(node):
+    assert refused(node, 'decoupling_matrix', [1.0] * 35) == \
+        'decoupling matrix needs 36 values (6x6, row-major)'
+    assert refused(node, 'noise_std', [-1.0] * 6) == 'noise_std needs 6 non-negative values'
