@@ -12,6 +12,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 import numpy as np
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
 from adept_nac.control import (actuator_command, ControlConfigError, IdentifiedParams,
@@ -55,8 +56,8 @@ class ControllerNode(Node):
           describe("the controller's robot parameters", read_only=True))
         p('urdf_file', 'urdf/adept_one.urdf', describe('robot description', read_only=True))
         p('tip_frame', 'tcp', describe('frame the attractor pose refers to', read_only=True))
-        p('initial_target', [0.0] * 0, describe('tip pose (x, y, z, yaw) to go to at start; '
-                                                'empty: hold', read_only=True))
+        p('initial_target', Parameter.Type.DOUBLE_ARRAY,
+          describe('tip pose (x, y, z, yaw) to go to at start; unset: hold', read_only=True))
         p('seed', 0, describe('common seed (unused by pd)', read_only=True, low=0,
                               high=2**31 - 1, integer=True))
         self.mode = self.get_parameter('mode').value
@@ -69,7 +70,7 @@ class ControllerNode(Node):
         self.pd = JointPd(self._gains_from({}), self.dt_s)
         self.pending_gains = None
         self.pending_targets = []      # (activation ns, joint target)
-        initial = list(self.get_parameter('initial_target').value)
+        initial = list(self.get_parameter('initial_target').value or [])
         if initial:
             self.pending_targets.append((0, self._ik(initial)))
         self.add_on_set_parameters_callback(self._on_set_parameters)

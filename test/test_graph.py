@@ -36,7 +36,7 @@ def test_the_robot_reaches_three_cartesian_targets():
         assert row['position_error_mm'] < 1.0 and row['yaw_error_deg'] < 0.5
 
 
-def record_run(tmp_path, client_for, seed):
+def record_run(tmp_path, seed):
     params = tmp_path / f'seed{seed}.yaml'
     params.write_text(f"""/**:
   ros__parameters:
@@ -48,16 +48,19 @@ nac_controller:
 """)
     domain = isolated_domain_id()
     with GraphProcess(domain_id=domain, args=['--params-file', str(params)]):
-        client = client_for(domain, record=True)
-        assert wait_for(lambda: client.stamp_ns is not None and client.stamp_ns > 2.5e9,
-                        client, TIMEOUT_S)
-        client.record = False
+        client = make_client(domain)      # one rclpy context per domain: closed below
+        client.record = True
+        try:
+            assert wait_for(lambda: client.stamp_ns is not None and client.stamp_ns > 2.5e9,
+                            client, TIMEOUT_S)
+        finally:
+            client.close()
     return client.trajectory
 
 
-def test_the_same_seed_gives_identical_joint_trajectories(tmp_path, client_for):
-    first = record_run(tmp_path, client_for, seed=5)
-    second = record_run(tmp_path, client_for, seed=5)
+def test_the_same_seed_gives_identical_joint_trajectories(tmp_path):
+    first = record_run(tmp_path, seed=5)
+    second = record_run(tmp_path, seed=5)
     common = sorted(s for s in set(first) & set(second) if 1.0e9 <= s <= 2.5e9)
     assert len(common) > 1000            # most of the 1.5 s window, step by step
     start = first[common[0]]
