@@ -11,6 +11,7 @@ import math
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 import numpy as np
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
@@ -70,7 +71,10 @@ class ControllerNode(Node):
         self.pd = JointPd(self._gains_from({}), self.dt_s)
         self.pending_gains = None
         self.pending_targets = []      # (activation ns, joint target)
-        initial = list(self.get_parameter('initial_target').value or [])
+        try:
+            initial = list(self.get_parameter('initial_target').value)
+        except ParameterUninitializedException:
+            initial = []        # unset: hold where the robot is
         if initial:
             self.pending_targets.append((0, self._ik(initial)))
         self.add_on_set_parameters_callback(self._on_set_parameters)
