@@ -18,9 +18,11 @@ from sensor_msgs.msg import JointState
 
 from adept_nac.control import (actuator_command, ControlConfigError, IdentifiedParams,
                                JointPd, PdGains)
-from adept_nac.node_common import (accept, all_finite, describe, diagnostic_status,
-                                   LOCKSTEP_QOS, publish_diagnostics, refuse, run_node,
-                                   stamp_to_ns, StampSync)
+from adept_nac.fast_cdr import joint_state_layout, wrench_stamped_layout
+from adept_nac.node_common import (accept, all_finite, arm_values, describe, diagnostic_status,
+                                   LOCKSTEP_QOS, parse_joint_state, parse_wrench,
+                                   publish_diagnostics, refuse, run_node, stamp_to_ns,
+                                   StampSync)
 from adept_nac.resources import resolve
 from adept_nac.robot_model import JOINT_NAMES, RobotModel, RobotModelError
 
@@ -82,20 +84,21 @@ class ControllerNode(Node):
         self.state_pub = self.create_publisher(JointState, '/nac/state', LOCKSTEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.sync = StampSync(('joints', 'wrench'), self._on_step)
-        self.create_subscription(JointState, '/joint_states',
-                                 lambda m: self.sync.put('joints', stamp_to_ns(m.header.stamp),
-                                                         m), LOCKSTEP_QOS)
-        self.create_subscription(WrenchStamped, '/ft_sensor/wrench',
-                                 lambda m: self.sync.put('wrench', stamp_to_ns(m.header.stamp),
-                                                         m), LOCKSTEP_QOS)
+        # Lockstep traffic as CDR bytes in fixed layouts (adept_nac.fast_cdr).
+        self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
+        self.wrench_layout = wrench_stamped_layout('base_link')
+        self.command_layout = joint_state_layout(JOINT_NAMES, position=0, velocity=0, effort=4)
+        self.state_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=0, effort=0)
+        self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS,
+                                 raw=True)
+        self.create_subscription(WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
+                                 LOCKSTEP_QOS, raw=True)
         self.create_subscription(PoseStamped, '/nac/attractor', self._on_attractor, 10)
         self.create_subscription(JointState, '/nac/joint_target', self._on_joint_target, 10)
         self.create_timer(1.0, self._publish_diagnostics)
         self.cycles = 0
         self.rejected = 0
         self.saturated_cycles = 0
-        self._cmd = JointState(name=list(JOINT_NAMES))
-        self._state = JointState(name=list(JOINT_NAMES))
 
     # --- parameters --------------------------------------------------------------------
     def _gains_from(self, overrides: dict) -> PdGains:
@@ -146,27 +149,32 @@ class ControllerNode(Node):
         self.pending_targets.append((stamp_to_ns(msg.header.stamp), target))
 
     def _on_joint_target(self, msg: JointState) -> None:
-        if len(msg.position) != 4 or sorted(msg.name) != sorted(JOINT_NAMES) \
-                or not all_finite(msg.position):
+        target = arm_values(msg.name, msg.position)
+        if target is None:
             self._reject('joint target needs finite positions of joint1..joint4')
             return
-        target = np.array([msg.position[list(msg.name).index(n)] for n in JOINT_NAMES])
         if not self.model.within_limits(target):
             self._reject(f'joint target {np.round(target, 4).tolist()} outside the limits')
             return
         self.pending_targets.append((stamp_to_ns(msg.header.stamp), target))
 
     # --- control cycle -----------------------------------------------------------------
-    def _on_step(self, stamp_ns: int, msgs: dict) -> None:
-        joints = msgs['joints']
-        if len(joints.position) != 4 or len(joints.velocity) != 4 \
-                or sorted(joints.name) != sorted(JOINT_NAMES) \
-                or not all_finite(list(joints.position) + list(joints.velocity)):
+    def _on_joints(self, data: bytes) -> None:
+        parsed = parse_joint_state(self.joint_layout, data, ('position', 'velocity'))
+        if parsed is None:
             self._reject('malformed or non-finite joint state')
             return
-        order = [list(joints.name).index(n) for n in JOINT_NAMES]
-        q = np.array([joints.position[i] for i in order])
-        qd = np.array([joints.velocity[i] for i in order])
+        self.sync.put('joints', parsed[0], parsed[1])
+
+    def _on_wrench(self, data: bytes) -> None:
+        parsed = parse_wrench(self.wrench_layout, data)
+        if parsed is None:
+            self._reject('non-finite wrench')
+            return
+        self.sync.put('wrench', parsed[0], parsed[1])
+
+    def _on_step(self, stamp_ns: int, inputs: dict) -> None:
+        q, qd = inputs['joints']['position'], inputs['joints']['velocity']
         if self.pending_gains is not None:
             self.pd.gains, self.pending_gains = self.pending_gains, None
         if self.pd.reference is None:
@@ -179,12 +187,8 @@ class ControllerNode(Node):
         command = actuator_command(tau_joint, self.model.coupling, self.ident)
         if np.any(np.abs(command) >= self.ident.command_limit):
             self.saturated_cycles += 1
-        self._cmd.header.stamp = joints.header.stamp
-        self._cmd.effort = command.tolist()
-        self.cmd_pub.publish(self._cmd)
-        self._state.header.stamp = joints.header.stamp
-        self._state.position = self.pd.reference.tolist()
-        self.state_pub.publish(self._state)
+        self.cmd_pub.publish(self.command_layout.encode(stamp_ns, effort=command))
+        self.state_pub.publish(self.state_layout.encode(stamp_ns, position=self.pd.reference))
         self.cycles += 1
 
     def _publish_diagnostics(self) -> None:

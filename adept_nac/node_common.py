@@ -3,6 +3,7 @@
 Only node modules import this (it imports rclpy); the cores stay free of ROS.
 """
 
+import functools
 import math
 from typing import Callable, Optional
 
@@ -14,7 +15,14 @@ import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from geometry_msgs.msg import WrenchStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
+import numpy as np
+
+from adept_nac.fast_cdr import FixedLayout
+from adept_nac.robot_model import JOINT_NAMES
 
 # Lockstep traffic must not be lost: reliable, and deep enough for a burst.
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
@@ -53,6 +61,58 @@ def ns_to_stamp(ns: int) -> Time:
 def all_finite(values) -> bool:
     """Whether every value is a finite number."""
     return all(math.isfinite(v) for v in values)
+
+
+@functools.lru_cache(maxsize=32)
+def joint_order(names: tuple) -> Optional[list]:
+    """Return the indices that put joint names in joint1..joint4 order (None: not those)."""
+    if len(names) != len(JOINT_NAMES) or sorted(names) != sorted(JOINT_NAMES):
+        return None
+    return [names.index(name) for name in JOINT_NAMES]
+
+
+def arm_values(names, values) -> Optional[np.ndarray]:
+    """Return joint1..joint4 values of a JointState field, finite (None: malformed)."""
+    order = joint_order(tuple(names))
+    if order is None or len(values) != len(JOINT_NAMES):
+        return None
+    array = np.asarray(values, dtype=float)[order]
+    return array if np.all(np.isfinite(array)) else None
+
+
+def parse_joint_state(layout: FixedLayout, data: bytes, fields: tuple) -> Optional[tuple]:
+    """Return (stamp_ns, {field: joint1..joint4 values}) of a raw JointState, None if bad.
+
+    The lockstep layout is decoded directly (fast_cdr); anything else (other name order,
+    extra fields) is deserialized and reordered.
+    """
+    fast = layout.decode(data)
+    if fast is not None:
+        stamp_ns, blocks = fast
+        values = {name: blocks[name] for name in fields}
+    else:
+        msg = deserialize_message(data, JointState)
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        values = {name: arm_values(msg.name, getattr(msg, name)) for name in fields}
+        if any(v is None for v in values.values()):
+            return None
+    if not all(np.all(np.isfinite(v)) for v in values.values()):
+        return None
+    return stamp_ns, values
+
+
+def parse_wrench(layout: FixedLayout, data: bytes) -> Optional[tuple]:
+    """Return (stamp_ns, force and torque) of a raw WrenchStamped, None if not finite."""
+    fast = layout.decode(data)
+    if fast is not None:
+        stamp_ns, blocks = fast
+        wrench = blocks['wrench']
+    else:
+        msg = deserialize_message(data, WrenchStamped)
+        f, t = msg.wrench.force, msg.wrench.torque
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+    return (stamp_ns, wrench) if np.all(np.isfinite(wrench)) else None
 
 
 def accept() -> SetParametersResult:

@@ -142,6 +142,18 @@ class RobotModel:
         pin.framesForwardKinematics(self.model, self.data, np.asarray(q, dtype=float))
         return self.data.oMf[fid].copy()
 
+    def flange_frame_yaw_offset(self, frame: str) -> float:
+        """Yaw of a frame carried by joint4 at q = 0; its yaw is then q1 + q2 + q4 + offset.
+
+        Every joint axis of the SCARA is vertical, so frames below the flange only turn about
+        z: this replaces a forward-kinematics pass by a sum (the sensor's hot path).
+        """
+        if not self.model.existFrame(frame):
+            raise RobotModelError(f"no frame '{frame}'")
+        if self.model.frames[self.model.getFrameId(frame)].parentJoint != len(JOINT_NAMES):
+            raise RobotModelError(f"frame '{frame}' does not turn with joint4")
+        return float(_yaw(self.frame_placement(np.zeros(4), frame).rotation))
+
     def forward_kinematics(self, q: np.ndarray) -> np.ndarray:
         """Task pose (x, y, z, yaw) of the tip frame; yaw is continuous (not wrapped)."""
         q = np.asarray(q, dtype=float)

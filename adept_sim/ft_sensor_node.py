@@ -12,12 +12,14 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from adept_nac.node_common import (accept, all_finite, describe, diagnostic_status,
-                                   LOCKSTEP_QOS, publish_diagnostics, refuse, run_node,
-                                   stamp_to_ns, StampSync)
+from adept_nac.fast_cdr import joint_state_layout, wrench_stamped_layout
+from adept_nac.node_common import (accept, describe, diagnostic_status, LOCKSTEP_QOS,
+                                   parse_joint_state, parse_wrench, publish_diagnostics,
+                                   refuse, run_node, StampSync)
 from adept_nac.resources import resolve
 from adept_nac.robot_model import JOINT_NAMES, RobotModel
-from adept_sim.ft_processing import FtConfig, FtConfigError, FtProcessor, wrench_to_base
+from adept_sim.ft_processing import (FtConfig, FtConfigError, FtProcessor, rotation_z,
+                                     wrench_to_base)
 
 IDENTITY6 = np.eye(6).ravel().tolist()
 
@@ -44,15 +46,20 @@ class FtSensorNode(Node):
         self.processor = FtProcessor(self._config_from({}),
                                      seed=self.get_parameter('seed').value)
         self.model = RobotModel.from_file(resolve(self.get_parameter('urdf_file').value))
-        self.sensor_frame = self.get_parameter('sensor_frame').value
+        self.sensor_yaw_offset = self.model.flange_frame_yaw_offset(
+            self.get_parameter('sensor_frame').value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.pub = self.create_publisher(WrenchStamped, '/ft_sensor/wrench', LOCKSTEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.sync = StampSync(('raw', 'joints'), self._on_step)
-        self.create_subscription(WrenchStamped, '/ft_sensor/raw',
-                                 lambda m: self._put('raw', m), LOCKSTEP_QOS)
-        self.create_subscription(JointState, '/joint_states',
-                                 lambda m: self._put('joints', m), LOCKSTEP_QOS)
+        # Lockstep traffic as CDR bytes in fixed layouts (adept_nac.fast_cdr).
+        self.raw_layout = wrench_stamped_layout('jr3_sensor')
+        self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
+        self.out_layout = wrench_stamped_layout('base_link')
+        self.create_subscription(WrenchStamped, '/ft_sensor/raw', self._on_raw, LOCKSTEP_QOS,
+                                 raw=True)
+        self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS,
+                                 raw=True)
         self.create_service(Trigger, '/ft_sensor/tare', self._on_tare)
         self.create_timer(1.0, self._publish_diagnostics)
         self.rejected = 0
@@ -82,30 +89,31 @@ class FtSensorNode(Node):
         self.processor.rng, self.processor.bias = old.rng, old.bias
         return accept()
 
-    def _put(self, name: str, msg) -> None:
-        self.sync.put(name, stamp_to_ns(msg.header.stamp), msg)
+    def _reject(self) -> None:
+        self.rejected += 1
+        self.get_logger().warning('rejected non-finite or malformed input',
+                                  throttle_duration_sec=1.0)
 
-    def _on_step(self, stamp_ns: int, msgs: dict) -> None:
-        raw_msg, joints = msgs['raw'], msgs['joints']
-        f, t = raw_msg.wrench.force, raw_msg.wrench.torque
-        raw = [f.x, f.y, f.z, t.x, t.y, t.z]
-        if not all_finite(raw) or len(joints.position) != 4 or not all_finite(joints.position):
-            self.rejected += 1
-            self.get_logger().warning('rejected non-finite or malformed input',
-                                      throttle_duration_sec=1.0)
+    def _on_raw(self, data: bytes) -> None:
+        parsed = parse_wrench(self.raw_layout, data)
+        if parsed is None:
+            self._reject()
             return
-        order = [list(joints.name).index(n) for n in JOINT_NAMES] \
-            if sorted(joints.name) == sorted(JOINT_NAMES) else range(4)
-        q = np.array([joints.position[i] for i in order])
-        wrench_sensor = self.processor.process(np.array(raw))
-        rotation = self.model.frame_placement(q, self.sensor_frame).rotation
-        wrench = wrench_to_base(wrench_sensor, rotation)
-        out = WrenchStamped()
-        out.header.stamp = raw_msg.header.stamp
-        out.header.frame_id = 'base_link'
-        (out.wrench.force.x, out.wrench.force.y, out.wrench.force.z,
-         out.wrench.torque.x, out.wrench.torque.y, out.wrench.torque.z) = wrench.tolist()
-        self.pub.publish(out)
+        self.sync.put('raw', parsed[0], parsed[1])
+
+    def _on_joints(self, data: bytes) -> None:
+        parsed = parse_joint_state(self.joint_layout, data, ('position',))
+        if parsed is None:
+            self._reject()
+            return
+        self.sync.put('joints', parsed[0], parsed[1]['position'])
+
+    def _on_step(self, stamp_ns: int, inputs: dict) -> None:
+        q = inputs['joints']
+        wrench_sensor = self.processor.process(inputs['raw'])
+        rotation = rotation_z(q[0] + q[1] + q[3] + self.sensor_yaw_offset)
+        self.pub.publish(self.out_layout.encode(
+            stamp_ns, wrench=wrench_to_base(wrench_sensor, rotation)))
 
     def _on_tare(self, request, response):
         try:

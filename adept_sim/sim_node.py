@@ -17,14 +17,16 @@ import numpy as np
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
-from adept_nac.node_common import (accept, all_finite, describe, diagnostic_status,
-                                   LOCKSTEP_QOS, ns_to_stamp, publish_diagnostics, refuse,
+from adept_nac.node_common import (accept, arm_values, describe, diagnostic_status,
+                                   joint_order, LOCKSTEP_QOS, publish_diagnostics, refuse,
                                    run_node, stamp_to_ns)
 from adept_nac.resources import resolve
+from adept_nac.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
 from adept_nac.robot_model import JOINT_NAMES
 from adept_sim.plant import load_plant
 from adept_sim.world import AdeptWorld, WorldError
@@ -50,8 +52,10 @@ class SimNode(Node):
                                                low=0.001, high=10.0))
         p('command_hold_steps', 20, describe('steps a missing command is held before the '
                                              'safe stop', low=0, high=1_000_000, integer=True))
-        p('clock_period_steps', 1, describe('publish /clock every N steps', low=1, high=1000,
-                                            integer=True))
+        # 100 Hz by default (gazebo_ros: 10 Hz): lockstep nodes act on message stamps, and a
+        # 1 kHz /clock costs every use_sim_time node a callback per step (bench/lockstep.py).
+        p('clock_period_steps', 10, describe('publish /clock every N steps', low=1, high=1000,
+                                             integer=True))
         p('plant_file', 'config/plant.yaml', describe('plant ground truth', read_only=True))
         p('urdf_file', 'urdf/adept_one.urdf', describe('robot description', read_only=True))
         p('initial_joint_positions', HOME, describe('joints at start and reset (rad, rad, m, '
@@ -84,7 +88,8 @@ class SimNode(Node):
         self.joint_pub = self.create_publisher(JointState, '/joint_states', LOCKSTEP_QOS)
         self.raw_pub = self.create_publisher(WrenchStamped, '/ft_sensor/raw', LOCKSTEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(JointState, '/joint_commands', self._on_command, LOCKSTEP_QOS)
+        self.create_subscription(JointState, '/joint_commands', self._on_command, LOCKSTEP_QOS,
+                                 raw=True)
         self.create_service(Trigger, '/adept_sim/reset', self._on_reset)
         self.create_service(SetBool, '/adept_sim/gripper', self._on_gripper)
         self.create_service(SetBool, '/adept_sim/rcc_lock', self._on_rcc_lock)
@@ -102,7 +107,11 @@ class SimNode(Node):
         self.waiting_since = time.monotonic()
         self.rate_mark = (time.monotonic(), 0)
         self.steps_per_s = 0.0
-        self._joint_msg = JointState(name=list(JOINT_NAMES))
+        # Lockstep traffic travels as CDR bytes in fixed layouts (adept_nac.fast_cdr).
+        self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
+        self.raw_layout = wrench_stamped_layout('jr3_sensor')
+        self.clock_layout = clock_layout()
+        self.command_layout = joint_state_layout(JOINT_NAMES, position=0, velocity=0, effort=4)
         self._publish_state()
 
     # --- parameters --------------------------------------------------------------------
@@ -129,24 +138,28 @@ class SimNode(Node):
                                   throttle_duration_sec=1.0)
 
     def _validate(self, msg: JointState):
+        command = arm_values(msg.name, msg.effort)
+        if command is not None:
+            return command
         if len(msg.effort) != len(JOINT_NAMES):
             self._reject(f'{len(msg.effort)} efforts, need {len(JOINT_NAMES)}')
-            return None
-        if sorted(msg.name) != sorted(JOINT_NAMES):
+        elif joint_order(tuple(msg.name)) is None:
             self._reject(f'joint names {list(msg.name)}, need {list(JOINT_NAMES)}')
-            return None
-        if not all_finite(msg.effort):
+        else:
             self._reject('non-finite effort')
-            return None
-        order = [list(msg.name).index(name) for name in JOINT_NAMES]
-        return np.array([msg.effort[i] for i in order])
+        return None
 
-    def _on_command(self, msg: JointState) -> None:
-        command = self._validate(msg)
-        if command is None:
-            return
+    def _on_command(self, data: bytes) -> None:
+        fast = self.command_layout.decode(data)
+        if fast is not None and np.all(np.isfinite(fast[1]['effort'])):
+            stamp, command = fast[0], fast[1]['effort'].copy()
+        else:                           # another layout, or bad: the full check with reasons
+            msg = deserialize_message(data, JointState)
+            command = self._validate(msg)
+            if command is None:
+                return
+            stamp = stamp_to_ns(msg.header.stamp)
         self.controller_seen = True
-        stamp = stamp_to_ns(msg.header.stamp)
         now = self.world.step_count * self.dt_ns
         if self.clock_mode == 'lockstep':
             if stamp < now:
@@ -182,23 +195,14 @@ class SimNode(Node):
         self._publish_state()
 
     def _publish_state(self) -> None:
-        stamp = ns_to_stamp(self.world.step_count * self.dt_ns)
+        stamp = self.world.step_count * self.dt_ns
         state = self.world.arm_state()
         if self.world.step_count % self.clock_period == 0:
-            self.clock_pub.publish(Clock(clock=stamp))
-        msg = self._joint_msg
-        msg.header.stamp = stamp
-        msg.position = state.position.tolist()
-        msg.velocity = state.velocity.tolist()
-        msg.effort = self.world.last_output.tolist()
-        self.joint_pub.publish(msg)
-        raw = self.world.raw_sensor()
-        wrench = WrenchStamped()
-        wrench.header.stamp = stamp
-        wrench.header.frame_id = 'jr3_sensor'
-        (wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.force.z,
-         wrench.wrench.torque.x, wrench.wrench.torque.y, wrench.wrench.torque.z) = raw.tolist()
-        self.raw_pub.publish(wrench)
+            self.clock_pub.publish(self.clock_layout.encode(stamp))
+        self.joint_pub.publish(self.joint_layout.encode(
+            stamp, position=state.position, velocity=state.velocity,
+            effort=self.world.last_output))
+        self.raw_pub.publish(self.raw_layout.encode(stamp, wrench=self.world.raw_sensor()))
         self.waiting_since = time.monotonic()
 
     # --- execution ---------------------------------------------------------------------

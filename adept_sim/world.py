@@ -101,6 +101,12 @@ class AdeptWorld:
         self.step_count = 0
         self.braked = False
         self.rcc_locked = plant.rcc.locked_at_start
+        self._rcc_motors_locked = None          # what the RCC joint motors are set to
+        rcc = plant.rcc
+        self._rcc_stiffness = [rcc.lateral_stiffness_n_per_m] * 2 \
+            + [rcc.tilt_stiffness_nm_per_rad] * 2
+        self._rcc_damping = [rcc.lateral_damping_n_s_per_m] * 2 \
+            + [rcc.tilt_damping_nm_s_per_rad] * 2
         self.grasped = True
         self.free_part = None
         self._z_friction_prev_n = 0.0
@@ -168,9 +174,13 @@ class AdeptWorld:
         """
         reaction = np.array(pb.getJointState(self.robot, self.sensor_joint,
                                              physicsClientId=self.client)[2])
-        force = -reaction[:3]
-        moment = -(reaction[3:] + np.cross(self._sensor_com, reaction[:3]))
-        return np.concatenate([force, moment])
+        fx, fy, fz = reaction[:3]
+        cx, cy, cz = self._sensor_com
+        # -(moment + c x force), written out: np.cross costs ~30 us on 3-vectors.
+        return -np.array([fx, fy, fz,
+                          reaction[3] + cy * fz - cz * fy,
+                          reaction[4] + cz * fx - cx * fz,
+                          reaction[5] + cx * fy - cy * fx])
 
     def raw_sensor(self) -> np.ndarray:
         """Raw gauge output: crosstalk @ true wrench + bias (what the JR3 board reads)."""
@@ -247,18 +257,21 @@ class AdeptWorld:
 
     def _apply_rcc(self) -> None:
         c = self.client
+        if self.rcc_locked != self._rcc_motors_locked:
+            # Joint motor settings persist between steps: switch them only on a change.
+            if self.rcc_locked:
+                pb.setJointMotorControlArray(self.robot, self.rcc, pb.POSITION_CONTROL,
+                                             targetPositions=[0.0] * 4,
+                                             forces=[RCC_LOCK_EFFORT] * 4, physicsClientId=c)
+            else:
+                pb.setJointMotorControlArray(self.robot, self.rcc, pb.VELOCITY_CONTROL,
+                                             forces=[0.0] * 4, physicsClientId=c)
+            self._rcc_motors_locked = self.rcc_locked
         if self.rcc_locked:
-            pb.setJointMotorControlArray(self.robot, self.rcc, pb.POSITION_CONTROL,
-                                         targetPositions=[0.0] * 4,
-                                         forces=[RCC_LOCK_EFFORT] * 4, physicsClientId=c)
             return
-        rcc = self.plant.rcc
         states = pb.getJointStates(self.robot, self.rcc, physicsClientId=c)
-        stiffness = [rcc.lateral_stiffness_n_per_m] * 2 + [rcc.tilt_stiffness_nm_per_rad] * 2
-        damping = [rcc.lateral_damping_n_s_per_m] * 2 + [rcc.tilt_damping_nm_s_per_rad] * 2
-        springs = [-k * s[0] - b * s[1] for k, b, s in zip(stiffness, damping, states)]
-        pb.setJointMotorControlArray(self.robot, self.rcc, pb.VELOCITY_CONTROL,
-                                     forces=[0.0] * 4, physicsClientId=c)
+        springs = [-k * s[0] - b * s[1]
+                   for k, b, s in zip(self._rcc_stiffness, self._rcc_damping, states)]
         pb.setJointMotorControlArray(self.robot, self.rcc, pb.TORQUE_CONTROL, forces=springs,
                                      physicsClientId=c)
 

@@ -10,9 +10,9 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from adept_nac.node_common import LOCKSTEP_QOS, stamp_to_ns
+from adept_nac.node_common import arm_values, LOCKSTEP_QOS, stamp_to_ns
 from adept_nac.resources import share_file
-from adept_nac.robot_model import JOINT_NAMES, RobotModel
+from adept_nac.robot_model import RobotModel
 
 
 class GraphClient(Node):
@@ -36,9 +36,11 @@ class GraphClient(Node):
         self.executor_.add_node(self)
 
     def _on_joints(self, msg: JointState) -> None:
-        order = [list(msg.name).index(n) for n in JOINT_NAMES]
-        position = np.array([msg.position[i] for i in order])
-        self.joint_state = (position, np.array([msg.velocity[i] for i in order]))
+        position = arm_values(msg.name, msg.position)
+        velocity = arm_values(msg.name, msg.velocity)
+        if position is None or velocity is None:
+            return
+        self.joint_state = (position, velocity)
         self.stamp_ns = stamp_to_ns(msg.header.stamp)
         if self.record:
             self.trajectory[self.stamp_ns] = tuple(position.tolist())

@@ -5,6 +5,7 @@ processes, (3) the graph with --single-process; the messaging overhead per step 
 time per step minus the pure time per step. Prints a table, then one JSON line.
 """
 
+import argparse
 import json
 import math
 import sys
@@ -63,28 +64,32 @@ def graph_rate(args: list) -> float:
     return (last - first) / (t1 - t0)
 
 
-def main() -> None:
-    """Run the three measurements and print the table and the JSON line."""
+def main(argv=None) -> None:
+    """Run the measurements and print the table and the JSON line."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--only', choices=('separate', 'single'),
+                        help='measure one graph configuration (plus the pure loop)')
+    args = parser.parse_args(argv)
     pure = pure_rate()
-    separate = graph_rate([])
-    single = graph_rate(['--single-process'])
+    separate = graph_rate([]) if args.only != 'single' else float('nan')
+    single = graph_rate(['--single-process']) if args.only != 'separate' else float('nan')
     rows = [('pure physics + control (no ROS)', pure, None),
             ('graph, separate processes', separate, 1500.0),
             ('graph, --single-process', single, 4000.0)]
     print(f"{'configuration':<36}{'steps/s':>10}{'RTF':>8}{'target':>9}")
+    rows = [row for row in rows if not math.isnan(row[1])]
     for name, rate, target in rows:
         print(f'{name:<36}{rate:>10.0f}{rate / 1000:>8.2f}'
               f"{'' if target is None else f'{target:>9.0f}'}")
-    overhead = {name: (1 / rate - 1 / pure) * 1e3 for name, rate in
-                (('separate', separate), ('single', single))}
-    print(f"messaging overhead per step: separate {overhead['separate']:.3f} ms, "
-          f"single {overhead['single']:.3f} ms")
-    print(json.dumps({'pure_steps_per_s': round(pure), 'separate_steps_per_s': round(separate),
-                      'single_steps_per_s': round(single),
-                      'separate_rtf': round(separate / 1000, 3),
-                      'single_rtf': round(single / 1000, 3),
-                      'overhead_ms_separate': round(overhead['separate'], 3),
-                      'overhead_ms_single': round(overhead['single'], 3)}))
+    figures = {'pure_steps_per_s': round(pure)}
+    for name, rate in (('separate', separate), ('single', single)):
+        if math.isnan(rate):
+            continue
+        overhead_ms = (1 / rate - 1 / pure) * 1e3
+        print(f'messaging overhead per step, {name}: {overhead_ms:.3f} ms')
+        figures.update({f'{name}_steps_per_s': round(rate), f'{name}_rtf': round(rate / 1000, 3),
+                        f'overhead_ms_{name}': round(overhead_ms, 3)})
+    print(json.dumps(figures))
     sys.stdout.flush()
 
 

@@ -112,3 +112,19 @@ def test_a_urdf_without_the_transmission_is_refused():
 def test_unknown_tip_frame_is_refused():
     with pytest.raises(RobotModelError, match="no frame 'nowhere'"):
         RobotModel(model_urdf_text(), tip_frame='nowhere')
+
+
+def test_sensor_frame_yaw_is_the_joint_sum_plus_its_mount_offset(model):
+    offset = model.flange_frame_yaw_offset('jr3_sensor')
+    assert offset == pytest.approx(math.radians(30.0), abs=1e-6)    # the URDF's mount
+    for _ in range(10):
+        q = random_q(model)
+        rotation = model.frame_placement(q, 'jr3_sensor').rotation
+        yaw = math.atan2(rotation[1, 0], rotation[0, 0])
+        assert math.remainder(q[0] + q[1] + q[3] + offset - yaw, 2 * math.pi) == \
+            pytest.approx(0.0, abs=1e-12)
+
+
+def test_yaw_offset_is_refused_for_frames_that_do_not_turn_with_joint4(model):
+    with pytest.raises(RobotModelError, match="'link2' does not turn with joint4"):
+        model.flange_frame_yaw_offset('link2')

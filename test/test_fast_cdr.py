@@ -1,0 +1,62 @@
+"""The fast CDR layouts agree with rclpy's serializer both ways, and refuse other layouts."""
+
+import math
+
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from adept_nac.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
+
+NAMES = ('joint1', 'joint2', 'joint3', 'joint4')
+STAMP_NS = 12 * 10 ** 9 + 345_678_901
+
+
+def test_joint_state_encodes_what_rclpy_decodes():
+    layout = joint_state_layout(NAMES, position=4, velocity=4, effort=4)
+    data = layout.encode(STAMP_NS, position=[0.1, 1.5, -0.1, math.pi],
+                         velocity=[1.0, 2.0, 3.0, 4.0], effort=[-5.0, 6.0, 51.0, 0.21])
+    msg = deserialize_message(data, JointState)
+    assert list(msg.name) == list(NAMES)
+    assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == (12, 345_678_901)
+    assert list(msg.position) == [0.1, 1.5, -0.1, math.pi]
+    assert list(msg.effort) == [-5.0, 6.0, 51.0, 0.21]
+
+
+def test_joint_state_decodes_what_rclpy_encodes():
+    layout = joint_state_layout(NAMES, position=0, velocity=0, effort=4)
+    msg = JointState(name=list(NAMES), effort=[1.0, -2.0, 3.5, 0.25])
+    msg.header.stamp.sec, msg.header.stamp.nanosec = 7, 999
+    stamp, blocks = layout.decode(serialize_message(msg))
+    assert stamp == 7 * 10 ** 9 + 999
+    np.testing.assert_array_equal(blocks['effort'], [1.0, -2.0, 3.5, 0.25])
+    assert blocks['position'].size == 0
+
+
+def test_other_layouts_are_refused():
+    layout = joint_state_layout(NAMES, position=0, velocity=0, effort=4)
+    others = [JointState(name=['joint2', 'joint1', 'joint3', 'joint4'], effort=[0.0] * 4),
+              JointState(name=list(NAMES), effort=[0.0] * 3),
+              JointState(name=list(NAMES), position=[0.0] * 4, effort=[0.0] * 4),
+              JointState(name=['joint1', 'joint2', 'joint3', 'jointX'], effort=[0.0] * 4)]
+    for msg in others:
+        assert layout.decode(serialize_message(msg)) is None, msg
+    # same length, arrays moved between fields
+    assert joint_state_layout(NAMES, position=4, velocity=0, effort=0).decode(
+        serialize_message(JointState(name=list(NAMES), velocity=[0.0] * 4))) is None
+
+
+def test_wrench_and_clock_round_trip():
+    layout = wrench_stamped_layout('jr3_sensor')
+    values = [1.0, -2.0, 3.0, 0.1, -0.2, 0.3]
+    msg = deserialize_message(layout.encode(STAMP_NS, wrench=values), WrenchStamped)
+    assert msg.header.frame_id == 'jr3_sensor'
+    w = msg.wrench
+    assert [w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z] == values
+    stamp, blocks = layout.decode(serialize_message(msg))
+    assert stamp == STAMP_NS and list(blocks['wrench']) == values
+    assert wrench_stamped_layout('base_link').decode(serialize_message(msg)) is None
+    clock = deserialize_message(clock_layout().encode(STAMP_NS), Clock)
+    assert (clock.clock.sec, clock.clock.nanosec) == (12, 345_678_901)
