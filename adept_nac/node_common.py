@@ -9,29 +9,25 @@ from typing import Callable, Optional
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import WrenchStamped
+import numpy as np
 from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
                                 SetParametersResult)
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from geometry_msgs.msg import WrenchStamped
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
-import numpy as np
 
-from adept_nac.fast_cdr import FixedLayout
+from adept_nac.fast_cdr import FixedLayout, NANOSECONDS
 from adept_nac.robot_model import JOINT_NAMES
 
 # Lockstep traffic must not be lost: reliable, and deep enough for a burst.
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
-LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
-NANOSECONDS = 1_000_000_000
 
 
 def describe(text: str, *, read_only: bool = False, low: float = None, high: float = None,
@@ -51,11 +47,6 @@ def describe(text: str, *, read_only: bool = False, low: float = None, high: flo
 def stamp_to_ns(stamp: Time) -> int:
     """Nanoseconds of a builtin_interfaces/Time."""
     return int(stamp.sec) * NANOSECONDS + int(stamp.nanosec)
-
-
-def ns_to_stamp(ns: int) -> Time:
-    """builtin_interfaces/Time of nanoseconds."""
-    return Time(sec=int(ns // NANOSECONDS), nanosec=int(ns % NANOSECONDS))
 
 
 def all_finite(values) -> bool:

@@ -109,6 +109,12 @@ class FtProcessor:
         self.saturation_count = 0
         self.samples = 0
 
+    def reconfigure(self, config: FtConfig) -> None:
+        """Use new parameters; bias, noise stream, recent samples and counts carry over."""
+        self.config = config
+        self.filter = Butterworth2(config.cutoff_hz, config.dt_s)
+        self.recent = deque(self.recent, maxlen=config.tare_samples)
+
     def process(self, raw: np.ndarray) -> np.ndarray:
         """Calibrated, tared, filtered wrench in the sensor frame for one raw sample."""
         raw = np.asarray(raw, dtype=float)

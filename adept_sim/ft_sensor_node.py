@@ -83,10 +83,7 @@ class FtSensorNode(Node):
             config = self._config_from(overrides)
         except (FtConfigError, ValueError) as error:
             return refuse(str(error))
-        # Swap in a processor with the new configuration, keeping bias and noise stream.
-        old = self.processor
-        self.processor = FtProcessor(config, seed=self.get_parameter('seed').value)
-        self.processor.rng, self.processor.bias = old.rng, old.bias
+        self.processor.reconfigure(config)
         return accept()
 
     def _reject(self) -> None:

@@ -22,11 +22,11 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_srvs.srv import SetBool, Trigger
 
+from adept_nac.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
 from adept_nac.node_common import (accept, arm_values, describe, diagnostic_status,
                                    joint_order, LOCKSTEP_QOS, publish_diagnostics, refuse,
                                    run_node, stamp_to_ns)
 from adept_nac.resources import resolve
-from adept_nac.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
 from adept_nac.robot_model import JOINT_NAMES
 from adept_sim.plant import load_plant
 from adept_sim.world import AdeptWorld, WorldError

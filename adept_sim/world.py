@@ -55,7 +55,8 @@ class AdeptWorld:
         self.dt_s = float(dt_s)
         self.substeps = int(substeps)
         urdf_path = Path(urdf_path)
-        self.coupling = parse_transmission(urdf_path.read_text()).coupling
+        transmission = parse_transmission(urdf_path.read_text())
+        self.coupling = transmission.coupling
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self.client < 0:
             raise WorldError('could not connect to PyBullet')
@@ -79,7 +80,6 @@ class AdeptWorld:
                                      physicsClientId=c)
         self.arm = [self.joint_index[name] for name in JOINT_NAMES]
         self.rcc = [self.joint_index[name] for name in RCC_JOINTS]
-        transmission = parse_transmission(urdf_path.read_text())
         self.rotor = self.joint_index[transmission.rotor_joint]
         gear = pb.createConstraint(self.robot, self.arm[2], self.robot, self.rotor,
                                    pb.JOINT_GEAR, [0, 0, 1], [0, 0, 0], [0, 0, 0],

@@ -103,3 +103,15 @@ def test_horizontal_saturation_is_flagged(make_world):
     wrench = read_load(world, processor, np.array([120.0, 0.0, 0.0]))
     assert processor.saturated and processor.saturation_count > 0
     assert np.linalg.norm(wrench[:2]) < 120.0 * 0.95
+
+
+def test_reconfiguring_keeps_the_tare_and_the_recent_samples():
+    processor = FtProcessor(board_config(), seed=0)
+    for _ in range(60):
+        processor.process(np.array([1.0, 2.0, 30.0, 0.0, 0.0, 0.1]))
+    bias = processor.tare()
+    processor.reconfigure(board_config(cutoff_hz=20.0, tare_samples=10))
+    np.testing.assert_array_equal(processor.bias, bias)
+    assert len(processor.recent) == 10
+    out = [processor.process(np.array([1.0, 2.0, 30.0, 0.0, 0.0, 0.1])) for _ in range(200)]
+    np.testing.assert_allclose(out[-1], 0.0, atol=1e-9)      # still tared
