@@ -83,7 +83,8 @@ class ControllerNode(Node):
         self.cmd_pub = self.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
         self.state_pub = self.create_publisher(JointState, '/nac/state', LOCKSTEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.sync = StampSync(('joints', 'wrench'), self._on_step)
+        self.sync = StampSync(('joints', 'wrench'), self._on_step, repeat=self._republish)
+        self._last_command = None
         # Lockstep traffic as CDR bytes in fixed layouts (adept_nac.fast_cdr).
         self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
         self.wrench_layout = wrench_stamped_layout('base_link')
@@ -187,9 +188,14 @@ class ControllerNode(Node):
         command = actuator_command(tau_joint, self.model.coupling, self.ident)
         if np.any(np.abs(command) >= self.ident.command_limit):
             self.saturated_cycles += 1
-        self.cmd_pub.publish(self.command_layout.encode(stamp_ns, effort=command))
+        self._last_command = self.command_layout.encode(stamp_ns, effort=command)
+        self.cmd_pub.publish(self._last_command)
         self.state_pub.publish(self.state_layout.encode(stamp_ns, position=self.pd.reference))
         self.cycles += 1
+
+    def _republish(self) -> None:
+        if self._last_command is not None:
+            self.cmd_pub.publish(self._last_command)
 
     def _publish_diagnostics(self) -> None:
         level = DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK

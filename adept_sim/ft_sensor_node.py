@@ -51,7 +51,8 @@ class FtSensorNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.pub = self.create_publisher(WrenchStamped, '/ft_sensor/wrench', LOCKSTEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.sync = StampSync(('raw', 'joints'), self._on_step)
+        self.sync = StampSync(('raw', 'joints'), self._on_step, repeat=self._republish)
+        self._last_out = None
         # Lockstep traffic as CDR bytes in fixed layouts (adept_nac.fast_cdr).
         self.raw_layout = wrench_stamped_layout('jr3_sensor')
         self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
@@ -109,8 +110,13 @@ class FtSensorNode(Node):
         q = inputs['joints']
         wrench_sensor = self.processor.process(inputs['raw'])
         rotation = rotation_z(q[0] + q[1] + q[3] + self.sensor_yaw_offset)
-        self.pub.publish(self.out_layout.encode(
-            stamp_ns, wrench=wrench_to_base(wrench_sensor, rotation)))
+        self._last_out = self.out_layout.encode(
+            stamp_ns, wrench=wrench_to_base(wrench_sensor, rotation))
+        self.pub.publish(self._last_out)
+
+    def _republish(self) -> None:
+        if self._last_out is not None:
+            self.pub.publish(self._last_out)
 
     def _on_tare(self, request, response):
         try:

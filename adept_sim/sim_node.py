@@ -48,7 +48,9 @@ class SimNode(Node):
                                   high=20, integer=True))
         p('solver_iterations', 100, describe('Bullet solver iterations', read_only=True,
                                              low=10, high=1000, integer=True))
-        p('lockstep_timeout_s', 0.05, describe('wall time to wait for a command (lockstep)',
+        # Generous: on a loaded 2-core machine a command can take tens of ms, and every miss
+        # makes a lockstep run depart from its seed's trajectory.
+        p('lockstep_timeout_s', 0.25, describe('wall time to wait for a command (lockstep)',
                                                low=0.001, high=10.0))
         p('command_hold_steps', 20, describe('steps a missing command is held before the '
                                              'safe stop', low=0, high=1_000_000, integer=True))

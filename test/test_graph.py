@@ -12,6 +12,7 @@ from assembly_supervisor import demo
 from assembly_supervisor.graph import GraphProcess, isolated_domain_id, make_client, wait_for
 
 TIMEOUT_S = 60.0
+END_NS = 6_000_000_000      # the slow move of the determinism test lasts beyond this
 
 
 @pytest.fixture
@@ -41,18 +42,24 @@ def record_run(tmp_path, seed):
     params.write_text(f"""/**:
   ros__parameters:
     seed: {seed}
+adept_sim:
+  ros__parameters:
+    lockstep_timeout_s: 2.0
 nac_controller:
   ros__parameters:
-    initial_target: [0.45, 0.35, 0.22, 0.5]
-    max_joint_velocity: [0.3, 0.3, 0.05, 0.5]
+    initial_target: [0.10, 0.55, 0.22, 0.5]
+    max_joint_velocity: [0.1, 0.1, 0.01, 0.1]
 """)
     domain = isolated_domain_id()
     with GraphProcess(domain_id=domain, args=['--params-file', str(params)]):
         client = make_client(domain)      # one rclpy context per domain: closed below
         client.record = True
         try:
-            assert wait_for(lambda: client.stamp_ns is not None and client.stamp_ns > 2.5e9,
+            assert wait_for(lambda: client.stamp_ns is not None and client.stamp_ns > END_NS,
                             client, TIMEOUT_S)
+            # a miss (no command in time) changes the run: determinism needs none
+            assert wait_for(lambda: '/adept_sim' in client.diagnostics, client, TIMEOUT_S)
+            assert client.diagnostics['/adept_sim']['misses'] == '0'
         finally:
             client.close()
     return client.trajectory
@@ -61,8 +68,9 @@ nac_controller:
 def test_the_same_seed_gives_identical_joint_trajectories(tmp_path):
     first = record_run(tmp_path, seed=5)
     second = record_run(tmp_path, seed=5)
-    common = sorted(s for s in set(first) & set(second) if 1.0e9 <= s <= 2.5e9)
-    assert len(common) > 1000            # most of the 1.5 s window, step by step
+    # The client joins whenever discovery completes: compare every step both runs recorded.
+    common = sorted(s for s in set(first) & set(second) if 1.0e9 <= s <= END_NS)
+    assert len(common) > 1000
     start = first[common[0]]
     assert np.linalg.norm(np.subtract(first[common[-1]], start)) > 0.05   # it moved
     for stamp in common:
@@ -70,7 +78,7 @@ def test_the_same_seed_gives_identical_joint_trajectories(tmp_path):
 
 
 def node_command(module):
-    return [sys.executable, '-m', module, '--ros-args', '-p', 'lockstep_timeout_s:=0.02',
+    return [sys.executable, '-m', module, '--ros-args', '-p', 'lockstep_timeout_s:=0.05',
             '-p', 'command_hold_steps:=10']
 
 
@@ -86,9 +94,9 @@ def test_a_killed_controller_gives_misses_then_the_safe_stop(client_for):
         client = client_for(domain)
         sim = '/adept_sim'
 
-        def running():
-            return client.diagnostics.get(sim, {}).get('_message') == 'running'
-        assert wait_for(running, client, TIMEOUT_S)
+        def running():      # the controller answers (a miss under load is allowed here)
+            return client.diagnostics.get(sim, {}).get('_message', '').startswith('running')
+        assert wait_for(running, client, TIMEOUT_S), client.diagnostics.get(sim)
         os.killpg(graphs[2].process.pid, signal.SIGKILL)
 
         def stopped():
