@@ -68,7 +68,7 @@ def arm_values(names, values) -> Optional[np.ndarray]:
     if order is None or len(values) != len(JOINT_NAMES):
         return None
     array = np.asarray(values, dtype=float)[order]
-    return array if np.all(np.isfinite(array)) else None
+    return array if np.isfinite(array).all() else None
 
 
 def parse_joint_state(layout: FixedLayout, data: bytes, fields: tuple) -> Optional[tuple]:
@@ -87,7 +87,7 @@ def parse_joint_state(layout: FixedLayout, data: bytes, fields: tuple) -> Option
         values = {name: arm_values(msg.name, getattr(msg, name)) for name in fields}
         if any(v is None for v in values.values()):
             return None
-    if not all(np.all(np.isfinite(v)) for v in values.values()):
+    if not all(np.isfinite(v).all() for v in values.values()):
         return None
     return stamp_ns, values
 
@@ -103,7 +103,7 @@ def parse_wrench(layout: FixedLayout, data: bytes) -> Optional[tuple]:
         f, t = msg.wrench.force, msg.wrench.torque
         stamp_ns = stamp_to_ns(msg.header.stamp)
         wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
-    return (stamp_ns, wrench) if np.all(np.isfinite(wrench)) else None
+    return (stamp_ns, wrench) if np.isfinite(wrench).all() else None
 
 
 def accept() -> SetParametersResult:

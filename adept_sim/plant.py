@@ -42,11 +42,12 @@ class MotorCurve:
         magnitude = abs(command)
         cmd = self.command
         out = self.output
-        if magnitude <= cmd[-1]:
-            value = float(np.interp(magnitude, cmd, out))
-        else:
-            slope = (out[-1] - out[-2]) / (cmd[-1] - cmd[-2])
-            value = out[-1] + slope * (magnitude - cmd[-1])
+        # Plain Python over a handful of points: np.interp costs more per call (hot path).
+        for i in range(1, len(cmd)):
+            if magnitude <= cmd[i] or i == len(cmd) - 1:
+                slope = (out[i] - out[i - 1]) / (cmd[i] - cmd[i - 1])
+                value = out[i - 1] + slope * (magnitude - cmd[i - 1])
+                break
         return math.copysign(value, command) if command != 0.0 else 0.0
 
 

@@ -153,7 +153,7 @@ class SimNode(Node):
 
     def _on_command(self, data: bytes) -> None:
         fast = self.command_layout.decode(data)
-        if fast is not None and np.all(np.isfinite(fast[1]['effort'])):
+        if fast is not None and np.isfinite(fast[1]['effort']).all():
             stamp, command = fast[0], fast[1]['effort'].copy()
         else:                           # another layout, or bad: the full check with reasons
             msg = deserialize_message(data, JointState)

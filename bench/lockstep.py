@@ -21,7 +21,7 @@ from adept_sim.plant import load_plant
 from adept_sim.world import AdeptWorld
 from assembly_supervisor.graph import GraphProcess, isolated_domain_id, make_client, wait_for
 
-PURE_STEPS = 5000
+PURE_STEPS = 20000
 WINDOW_S = 10.0
 
 
