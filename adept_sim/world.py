@@ -9,6 +9,7 @@ here, as the real robot applies them to a torque command.
 from dataclasses import dataclass
 import math
 from pathlib import Path
+import xml.etree.ElementTree as ET
 
 import numpy as np
 import pybullet as pb
@@ -42,6 +43,22 @@ class ArmState:
     velocity: np.ndarray
 
 
+def part_cylinder(urdf_xml: str, link: str = 'part') -> tuple:
+    """(radius m, length m, centre in the link frame) of a link's cylinder collision."""
+    for element in ET.fromstring(urdf_xml).findall('link'):
+        if element.get('name') != link:
+            continue
+        collision = element.find('collision')
+        cylinder = collision.find('geometry/cylinder') if collision is not None else None
+        if cylinder is None:
+            break
+        origin = collision.find('origin')
+        centre = [float(v) for v in origin.get('xyz', '0 0 0').split()] if origin is not None \
+            else [0.0, 0.0, 0.0]
+        return float(cylinder.get('radius')), float(cylinder.get('length')), centre
+    raise WorldError(f"link '{link}' has no cylinder collision in the URDF")
+
+
 class AdeptWorld:
     """PyBullet simulation of the AdeptOne with the thesis' end-effector stack."""
 
@@ -69,7 +86,10 @@ class AdeptWorld:
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
         self.floor = pb.createMultiBody(0.0, plane, physicsClientId=c)
         self.robot = pb.loadURDF(str(urdf_path), useFixedBase=True,
-                                 flags=pb.URDF_USE_INERTIA_FROM_FILE, physicsClientId=c)
+                                 flags=pb.URDF_USE_INERTIA_FROM_FILE
+                                 | pb.URDF_USE_IMPLICIT_CYLINDER, physicsClientId=c)
+        # PyBullet's shape data do not give a URDF cylinder's size: read the peg's.
+        self._part_cylinder = part_cylinder(urdf_path.read_text())
         self.joint_index = {}
         self.link_index = {}
         for i in range(pb.getNumJoints(self.robot, physicsClientId=c)):
@@ -284,30 +304,40 @@ class AdeptWorld:
         position, orientation = self.link_pose('part')
         state = pb.getLinkState(self.robot, self.part_link, computeLinkVelocity=1,
                                 physicsClientId=c)
-        shapes = pb.getCollisionShapeData(self.robot, self.part_link, physicsClientId=c)
-        radius, length = float(shapes[0][3][1]), float(shapes[0][3][0])
+        radius, length, offset = self._part_cylinder
+        inertial = np.array(self._part_dynamics[3])
         collision = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=radius, height=length,
-                                            physicsClientId=c)
+                                            collisionFramePosition=offset, physicsClientId=c)
         visual = pb.createVisualShape(pb.GEOM_CYLINDER, radius=radius, length=length,
-                                      physicsClientId=c)
+                                      visualFramePosition=offset, physicsClientId=c)
         mass = self._part_dynamics[0]
         self.free_part = pb.createMultiBody(
             mass, collision, visual, basePosition=position, baseOrientation=orientation,
-            baseInertialFramePosition=self._part_dynamics[3], physicsClientId=c)
+            baseInertialFramePosition=inertial.tolist(), physicsClientId=c)
         pb.resetBaseVelocity(self.free_part, state[6], state[7], physicsClientId=c)
+        # The part's top sits between the fingers: it never collides with the gripper.
+        pb.setCollisionFilterPair(self.robot, self.free_part, self.link_index['gripper'], -1, 0,
+                                  physicsClientId=c)
         pb.changeDynamics(self.robot, self.part_link, mass=1e-4, physicsClientId=c)
         pb.setCollisionFilterGroupMask(self.robot, self.part_link, 0, 0, physicsClientId=c)
         self.grasped = False
+
+    def free_part_pose(self) -> tuple:
+        """Link-frame position and xyzw quaternion of the released part."""
+        if self.free_part is None:
+            raise WorldError('the part is in the gripper')
+        com, orientation = pb.getBasePositionAndOrientation(self.free_part,
+                                                            physicsClientId=self.client)
+        rotation = np.array(pb.getMatrixFromQuaternion(orientation)).reshape(3, 3)
+        return np.array(com) - rotation @ np.array(self._part_dynamics[3]), np.array(orientation)
 
     def grasp_part(self) -> None:
         """Close the gripper on the free part; it must sit in the gripper's part frame."""
         if self.grasped:
             raise WorldError('the gripper already holds the part')
-        c = self.client
         position, orientation = self.link_pose('part')
-        free_position, free_orientation = pb.getBasePositionAndOrientation(
-            self.free_part, physicsClientId=c)
-        distance = float(np.linalg.norm(np.array(free_position) - position))
+        free_position, free_orientation = self.free_part_pose()
+        distance = float(np.linalg.norm(free_position - position))
         relative = pb.getDifferenceQuaternion(orientation, free_orientation)
         angle = 2.0 * math.acos(min(1.0, abs(relative[3])))
         if distance > REGRASP_DISTANCE_M or angle > REGRASP_ANGLE_RAD:
