@@ -1,0 +1,171 @@
+"""Natural Admittance Control and implicit force control of the AdeptOne (thesis 4.1, 5.4).
+
+Pure numpy on the RobotModel. Task space p = (x, y, z, yaw) of the tip frame; the sensed
+environment wrench f_env = (Fx, Fy, Fz, Mz) in base axes is the wrench the environment exerts
+on the robot (ft_sensor's /ft_sensor/wrench; Mz is the same at the sensor and the coaxial tip).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from adept_nac.control import ControlConfigError, finite_vector, IdentifiedParams
+from adept_nac.robot_model import RobotModel
+
+MODES = ('nac', 'nac_original', 'ifc')
+# Model velocity (actuator space) at which the Coulomb feed-forward reaches its full value;
+# below it the feed-forward ramps. A steeper ramp (1 mm/s on J3) made the feed-forward flip
+# +-12 N on micrometre model motion in contact: a 55 Hz limit cycle (test_nac_claims).
+FRICTION_FF_VELOCITY = np.array([0.05, 0.05, 0.01, 0.5])
+FRICTION_FF_MEASURED = True
+
+
+def square_matrix(value, name: str) -> np.ndarray:
+    """Return a 4x4 matrix from 4 values (diagonal) or 16 (row-major)."""
+    if len(value) not in (4, 16):
+        raise ControlConfigError(f'{name} needs 4 (diagonal) or 16 (4x4) values, '
+                                 f'got {len(value)}')
+    array = finite_vector(value, len(value), name)
+    return np.diag(array) if array.size == 4 else array.reshape(4, 4)
+
+
+@dataclass(frozen=True)
+class AdmittanceGains:
+    """Virtual spring/damper (task space) and the stiff inner servo (joint space)."""
+
+    k_vir: np.ndarray
+    b_vir: np.ndarray
+    kp: np.ndarray
+    kv: np.ndarray
+    max_distance: np.ndarray
+    max_wrench: np.ndarray
+
+    @classmethod
+    def create(cls, *, k_vir, b_vir, kp, kv, max_distance, max_wrench) -> 'AdmittanceGains':
+        """Validate: K_vir symmetric positive definite, B_vir symmetric positive semidefinite."""
+        k = square_matrix(k_vir, 'k_vir')
+        b = square_matrix(b_vir, 'b_vir')
+        for name, matrix, strict in (('k_vir', k, True), ('b_vir', b, False)):
+            if not np.allclose(matrix, matrix.T):
+                raise ControlConfigError(f'{name} must be symmetric')
+            smallest = float(np.min(np.linalg.eigvalsh(matrix)))
+            if smallest <= 0.0 if strict else smallest < 0.0:
+                raise ControlConfigError(f'{name} must be positive '
+                                         f"{'definite' if strict else 'semidefinite'}")
+        return cls(k_vir=k, b_vir=b,
+                   kp=finite_vector(kp, 4, 'kp', strictly_positive=True),
+                   kv=finite_vector(kv, 4, 'kv', minimum=0.0),
+                   max_distance=finite_vector(max_distance, 4, 'max_distance',
+                                              strictly_positive=True),
+                   max_wrench=finite_vector(max_wrench, 4, 'max_wrench',
+                                            strictly_positive=True))
+
+
+def damping_for(ratio: np.ndarray, k_vir: np.ndarray, inertia: np.ndarray) -> np.ndarray:
+    """Diagonal B_vir giving each axis the damping ratio on its apparent inertia."""
+    return 2.0 * np.asarray(ratio) * np.sqrt(np.diag(k_vir) * np.diag(inertia))
+
+
+@dataclass(frozen=True)
+class ForceOverride:
+    """Per-axis constant force instead of the spring (thesis 5.4: f_z for the presses)."""
+
+    selection: np.ndarray      # bool per axis
+    wrench: np.ndarray         # N, N, N, N m
+
+    @classmethod
+    def none(cls) -> 'ForceOverride':
+        """No axis overridden."""
+        return cls(np.zeros(4, bool), np.zeros(4))
+
+
+@dataclass
+class StepInfo:
+    """What one cycle did, for /nac/state and /diagnostics."""
+
+    f_vir: np.ndarray
+    distance_clamped: bool
+    wrench_clamped: bool
+
+
+class AdmittanceController:
+    """NAC (eq. 4.1-4.5) or IFC (eq. 5.1) with one idealized model of the robot.
+
+    The model has the identified inertia only (no friction, gravity, Coriolis): a diagonal
+    H = diag(identified inertia), as identified in thesis 3.3.
+    """
+
+    def __init__(self, model: RobotModel, ident: IdentifiedParams, gains: AdmittanceGains,
+                 *, dt_s: float, mode: str = 'nac') -> None:
+        if mode not in MODES:
+            raise ControlConfigError(f"mode must be one of {', '.join(MODES)}; got '{mode}'")
+        self.model = model
+        self.ident = ident
+        self.gains = gains
+        self.dt_s = float(dt_s)
+        self.mode = mode
+        self.inertia = np.diag(ident.inertia)
+        self.theta = None
+        self.omega = None
+
+    def reset(self, q: np.ndarray) -> None:
+        """Put the model at rest on the robot (bumpless start or mode switch)."""
+        self.theta = np.array(q, dtype=float)
+        self.omega = np.zeros(4)
+
+    def set_mode(self, mode: str, q: np.ndarray) -> None:
+        """Switch law; the model is re-initialised to the robot's state."""
+        if mode not in MODES:
+            raise ControlConfigError(f"mode must be one of {', '.join(MODES)}; got '{mode}'")
+        self.mode = mode
+        self.reset(q)
+
+    def _virtual_wrench(self, p_attr, v_attr, p, v, override) -> tuple:
+        g = self.gains
+        error = np.asarray(p_attr, float) - p
+        distance_clamped = bool(np.any(np.abs(error) > g.max_distance))
+        error = np.clip(error, -g.max_distance, g.max_distance)
+        spring = g.k_vir @ error
+        spring = np.where(override.selection, override.wrench, spring)
+        f_vir = spring + g.b_vir @ (np.asarray(v_attr, float) - v)
+        wrench_clamped = bool(np.any(np.abs(f_vir) > g.max_wrench))
+        return np.clip(f_vir, -g.max_wrench, g.max_wrench), distance_clamped, wrench_clamped
+
+    def update(self, q: np.ndarray, qd: np.ndarray, p_attr: np.ndarray, v_attr: np.ndarray,
+               f_env: np.ndarray, override: ForceOverride) -> tuple:
+        """One control cycle: (joint efforts, actuator friction feed-forward, StepInfo)."""
+        if self.theta is None:
+            self.reset(q)
+        model = self.model
+        jacobian = model.jacobian(q)
+        p = model.forward_kinematics(q)
+        v = jacobian @ qd
+        if self.mode == 'ifc':
+            # eq. (5.1): spring to the attractor, damping on the actual velocity.
+            f_vir, dc, wc = self._virtual_wrench(p_attr, np.zeros(4), p, v, override)
+            self.reset(q)                       # no model: keep it on the robot
+            return jacobian.T @ f_vir, None, StepInfo(f_vir, dc, wc)
+        jacobian_m = model.jacobian(self.theta)
+        if self.mode == 'nac':
+            # eq. (4.5): the spring pulls the model toward the attractor.
+            p_ref = model.forward_kinematics(self.theta)
+            v_ref = jacobian_m @ self.omega
+        else:
+            # eq. (4.1): the spring acts between attractor and the physical robot.
+            p_ref, v_ref = p, v
+        f_vir, dc, wc = self._virtual_wrench(p_attr, v_attr, p_ref, v_ref, override)
+        tau_model = jacobian_m.T @ (f_vir + np.asarray(f_env, float))        # eq. (4.2)
+        alpha = np.linalg.solve(self.inertia, tau_model)                      # eq. (4.3)
+        self.omega = self.omega + alpha * self.dt_s
+        self.theta = self.theta + self.omega * self.dt_s
+        tau = (self.gains.kp * (self.theta - q) + self.gains.kv * (self.omega - qd)
+               + jacobian.T @ f_vir)                                          # eq. (4.4)
+        psi_dot = model.coupling.actuator_positions(qd if FRICTION_FF_MEASURED else self.omega)
+        friction_ff = self.ident.coulomb_friction \
+            * np.clip(psi_dot / FRICTION_FF_VELOCITY, -1.0, 1.0)
+        return tau, friction_ff, StepInfo(f_vir, dc, wc)
+
+    def cartesian_inertia(self, q: np.ndarray) -> np.ndarray:
+        """Apparent task-space inertia of the model, (J H^-1 J^T)^-1."""
+        jacobian = self.model.jacobian(q)
+        return np.linalg.inv(jacobian @ np.linalg.solve(self.inertia, jacobian.T))

@@ -1,0 +1,76 @@
+"""Admittance laws: gain validation, bumpless mode switch, force override, safety clamps."""
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from adept_nac.admittance import (AdmittanceController, AdmittanceGains, ForceOverride,
+                                  MODES)
+from adept_nac.control import ControlConfigError
+
+Q = np.array([0.3, math.pi / 2, -0.1, 0.2])
+GOOD = dict(k_vir=[2000.0, 2000.0, 3000.0, 5.0], b_vir=[150.0, 150.0, 370.0, 0.4],
+            kp=[6000.0, 3000.0, 40000.0, 120.0], kv=[390.0, 160.0, 1700.0, 2.0],
+            max_distance=[0.05, 0.05, 0.05, 0.5], max_wrench=[100.0, 100.0, 150.0, 4.0])
+
+
+@pytest.mark.parametrize('change, message', [
+    ({'k_vir': [2000.0, -1.0, 3000.0, 5.0]}, 'k_vir must be positive definite'),
+    ({'k_vir': [1.0] * 5}, re.escape('k_vir needs 4 (diagonal) or 16 (4x4) values, got 5')),
+    ({'b_vir': list(np.array([[1, 2, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 0, 1.0]])
+                    .ravel())}, 'b_vir must be symmetric'),
+    ({'b_vir': [1.0, 1.0, -0.1, 1.0]}, 'b_vir must be positive semidefinite'),
+    ({'kp': [1.0, 1.0, float('inf'), 1.0]}, 'kp must be finite'),
+    ({'max_wrench': [1.0, 1.0, 0.0, 1.0]}, 'max_wrench must be positive'),
+])
+def test_bad_gains_are_refused(change, message):
+    with pytest.raises(ControlConfigError, match=message):
+        AdmittanceGains.create(**{**GOOD, **change})
+
+
+def make(model, ident, mode='nac', **change):
+    return AdmittanceController(model, ident, AdmittanceGains.create(**{**GOOD, **change}),
+                                dt_s=1e-3, mode=mode)
+
+
+def test_unknown_mode_is_refused(model, ident):
+    with pytest.raises(ControlConfigError, match="one of nac, nac_original, ifc; got 'pid'"):
+        make(model, ident, mode='pid')
+    assert MODES == ('nac', 'nac_original', 'ifc')
+
+
+def test_mode_switch_puts_the_model_on_the_robot(model, ident):
+    controller = make(model, ident)
+    controller.reset(Q)
+    target = model.forward_kinematics(Q) + np.array([0.01, 0, 0, 0])
+    for _ in range(50):
+        controller.update(Q, np.zeros(4), target, np.zeros(4), np.zeros(4),
+                          ForceOverride.none())
+    assert not np.allclose(controller.theta, Q)
+    q_now = Q + 0.001
+    controller.set_mode('nac_original', q_now)
+    np.testing.assert_array_equal(controller.theta, q_now)
+    np.testing.assert_array_equal(controller.omega, np.zeros(4))
+
+
+def test_force_override_replaces_the_spring_on_its_axis(model, ident):
+    controller = make(model, ident)
+    controller.reset(Q)
+    pose = model.forward_kinematics(Q)
+    override = ForceOverride(np.array([False, False, True, False]), np.array([0, 0, -20.0, 0]))
+    _, _, info = controller.update(Q, np.zeros(4), pose + np.array([0, 0, -0.01, 0]),
+                                   np.zeros(4), np.zeros(4), override)
+    assert info.f_vir[2] == pytest.approx(-20.0)       # not K * 10 mm = -30 N
+
+
+def test_safety_clamps_distance_and_wrench(model, ident):
+    controller = make(model, ident, max_distance=[0.01, 0.05, 0.05, 0.5],
+                      max_wrench=[15.0, 100.0, 150.0, 4.0])
+    controller.reset(Q)
+    far = model.forward_kinematics(Q) + np.array([0.2, 0, 0, 0])
+    _, _, info = controller.update(Q, np.zeros(4), far, np.zeros(4), np.zeros(4),
+                                   ForceOverride.none())
+    assert info.distance_clamped and info.wrench_clamped
+    assert info.f_vir[0] == pytest.approx(15.0)        # 2000 N/m * 10 mm clamped to 15 N
