@@ -1,4 +1,4 @@
-"""nac_controller: the AdeptOne's controller node (mode `pd` in this release).
+"""nac_controller: the AdeptOne's controller node: modes nac, nac_original, ifc, pd.
 
 Lockstep: for each step k it waits for /joint_states and /ft_sensor/wrench stamped k, computes
 the actuator efforts and publishes /joint_commands stamped k. Targets: a Cartesian pose on
@@ -9,13 +9,15 @@ stamped in the future takes effect at that sim time (scripted runs stay determin
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import PoseStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 import numpy as np
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 
+from adept_nac.admittance import (AdmittanceController, AdmittanceGains, ForceOverride,
+                                  MODES as ADMITTANCE_MODES)
 from adept_nac.control import (actuator_command, ControlConfigError, IdentifiedParams,
                                JointPd, PdGains)
 from adept_nac.fast_cdr import joint_state_layout, wrench_stamped_layout
@@ -26,8 +28,19 @@ from adept_nac.node_common import (accept, all_finite, arm_values, describe, dia
 from adept_nac.resources import resolve
 from adept_nac.robot_model import JOINT_NAMES, RobotModel, RobotModelError
 
-MODES = ('pd',)
+MODES = ('pd',) + ADMITTANCE_MODES
 GAIN_PARAMETERS = ('kp', 'kd', 'ki', 'integral_limit', 'max_joint_velocity')
+ADMITTANCE_PARAMETERS = ('k_vir', 'b_vir', 'nac_kp', 'nac_kv', 'max_distance', 'max_wrench')
+# Admittance defaults (SI; x, y, z, yaw): z damping ratio 0.8 on the 18 kg of J3, the stiff
+# inner servo of eq. (4.4) critically damped on the identified joint inertias.
+DEFAULT_ADMITTANCE = {
+    'k_vir': [2000.0, 2000.0, 3000.0, 5.0],
+    'b_vir': [150.0, 150.0, 372.0, 0.4],
+    'nac_kp': [6000.0, 3000.0, 40000.0, 120.0],
+    'nac_kv': [390.0, 160.0, 1700.0, 2.0],
+    'max_distance': [0.05, 0.05, 0.05, 0.5],
+    'max_wrench': [100.0, 100.0, 150.0, 4.0],
+}
 # Defaults: critically damped on the identified inertias (6.5, 2.1, 18, 0.008); integral
 # clamped near the Coulomb levels (8, 4.5, 12, 0.37) so it only removes stiction offsets.
 DEFAULT_GAINS = {
@@ -46,14 +59,17 @@ def yaw_of(quaternion) -> float:
 
 
 class ControllerNode(Node):
-    """Joint PD with gravity feed-forward and the motor corrections of thesis 3.1.3."""
+    """NAC (eq. 4.5; 4.1), IFC (eq. 5.1) or joint PD, all with the corrections of 3.1.3."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('nac_controller', **kwargs)
         p = self.declare_parameter
         p('mode', 'pd', describe(f"control law, one of {', '.join(MODES)}"))
         for name, value in DEFAULT_GAINS.items():
-            p(name, value, describe(f'{name} per joint (joint1..joint4, SI units)'))
+            p(name, value, describe(f'pd: {name} per joint (joint1..joint4, SI units)'))
+        for name, value in DEFAULT_ADMITTANCE.items():
+            p(name, value, describe(f'nac/ifc: {name} (x, y, z, yaw; 4 values or 16 for '
+                                    '4x4 matrices; SI units)'))
         p('dt_s', 0.001, describe('control period (s)', read_only=True, low=1e-4, high=0.01))
         p('identified_file', 'config/identified.yaml',
           describe("the controller's robot parameters", read_only=True))
@@ -71,6 +87,17 @@ class ControllerNode(Node):
         self.model = RobotModel.from_file(resolve(self.get_parameter('urdf_file').value),
                                           tip_frame=self.get_parameter('tip_frame').value)
         self.pd = JointPd(self._gains_from({}), self.dt_s)
+        self.admittance = AdmittanceController(self.model, self.ident,
+                                               self._admittance_from({}), dt_s=self.dt_s,
+                                               mode=self.mode if self.mode != 'pd' else 'nac')
+        self.pending_admittance = None
+        self.pending_mode = None
+        self.attractor = None           # (x, y, z, yaw) of the tip frame
+        self.attractor_velocity = np.zeros(4)
+        self.override = ForceOverride.none()
+        self.f_env = np.zeros(4)
+        self.distance_clamps = 0
+        self.wrench_clamps = 0
         self.pending_gains = None
         self.pending_targets = []      # (activation ns, joint target)
         try:
@@ -78,7 +105,7 @@ class ControllerNode(Node):
         except ParameterUninitializedException:
             initial = []        # unset: hold where the robot is
         if initial:
-            self.pending_targets.append((0, self._ik(initial)))
+            self.pending_targets.append((0, np.asarray(initial, float), self._ik(initial)))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.cmd_pub = self.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
         self.state_pub = self.create_publisher(JointState, '/nac/state', LOCKSTEP_QOS)
@@ -95,6 +122,10 @@ class ControllerNode(Node):
         self.create_subscription(WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
                                  LOCKSTEP_QOS, raw=True)
         self.create_subscription(PoseStamped, '/nac/attractor', self._on_attractor, 10)
+        self.create_subscription(TwistStamped, '/nac/attractor_velocity',
+                                 self._on_attractor_velocity, 10)
+        self.create_subscription(WrenchStamped, '/nac/force_command', self._on_force_command,
+                                 10)
         self.create_subscription(JointState, '/nac/joint_target', self._on_joint_target, 10)
         self.create_timer(1.0, self._publish_diagnostics)
         self.cycles = 0
@@ -109,18 +140,32 @@ class ControllerNode(Node):
                               integral_limit=values['integral_limit'],
                               max_velocity=values['max_joint_velocity'])
 
+    def _admittance_from(self, overrides: dict) -> AdmittanceGains:
+        values = {name: overrides.get(name, self.get_parameter(name).value)
+                  for name in ADMITTANCE_PARAMETERS}
+        return AdmittanceGains.create(k_vir=values['k_vir'], b_vir=values['b_vir'],
+                                      kp=values['nac_kp'], kv=values['nac_kv'],
+                                      max_distance=values['max_distance'],
+                                      max_wrench=values['max_wrench'])
+
     def _on_set_parameters(self, params):
         overrides = {p.name: p.value for p in params}
         if 'mode' in overrides and overrides['mode'] not in MODES:
             return refuse(f"unknown mode '{overrides['mode']}'; available: {', '.join(MODES)}")
-        if any(name in overrides for name in GAIN_PARAMETERS):
-            try:
-                gains = self._gains_from(overrides)
-            except ControlConfigError as error:
-                return refuse(str(error))
-            self.pending_gains = gains        # swapped in between cycles
-        if 'mode' in overrides:
-            self.mode = overrides['mode']
+        try:
+            gains = self._gains_from(overrides) \
+                if any(name in overrides for name in GAIN_PARAMETERS) else None
+            admittance = self._admittance_from(overrides) \
+                if any(name in overrides for name in ADMITTANCE_PARAMETERS) else None
+        except ControlConfigError as error:
+            return refuse(str(error))
+        # Applied between cycles, never mid-cycle.
+        if gains is not None:
+            self.pending_gains = gains
+        if admittance is not None:
+            self.pending_admittance = admittance
+        if 'mode' in overrides and overrides['mode'] != self.mode:
+            self.pending_mode = overrides['mode']
         return accept()
 
     # --- targets -----------------------------------------------------------------------
@@ -142,12 +187,32 @@ class ControllerNode(Node):
         if not all_finite(values):
             self._reject('non-finite attractor')
             return
+        pose = np.array([position.x, position.y, position.z, yaw_of(orientation)])
         try:
-            target = self._ik([position.x, position.y, position.z, yaw_of(orientation)])
+            target = self._ik(pose)
         except RobotModelError as error:
-            self._reject(f'attractor unreachable: {error}')
+            if self.mode == 'pd':
+                self._reject(f'attractor unreachable: {error}')
+                return
+            target = None     # fine for an attractor (e.g. below a surface), not for pd
+        self.pending_targets.append((stamp_to_ns(msg.header.stamp), pose, target))
+
+    def _on_attractor_velocity(self, msg: TwistStamped) -> None:
+        twist = msg.twist
+        values = [twist.linear.x, twist.linear.y, twist.linear.z, twist.angular.z]
+        if not all_finite(values):
+            self._reject('non-finite attractor velocity')
             return
-        self.pending_targets.append((stamp_to_ns(msg.header.stamp), target))
+        self.attractor_velocity = np.array(values)
+
+    def _on_force_command(self, msg: WrenchStamped) -> None:
+        f, t = msg.wrench.force, msg.wrench.torque
+        values = np.array([f.x, f.y, f.z, t.z])
+        if np.any(np.isinf(values)):
+            self._reject('infinite force command (NaN releases an axis)')
+            return
+        selection = np.isfinite(values)
+        self.override = ForceOverride(selection, np.where(selection, values, 0.0))
 
     def _on_joint_target(self, msg: JointState) -> None:
         target = arm_values(msg.name, msg.position)
@@ -157,7 +222,8 @@ class ControllerNode(Node):
         if not self.model.within_limits(target):
             self._reject(f'joint target {np.round(target, 4).tolist()} outside the limits')
             return
-        self.pending_targets.append((stamp_to_ns(msg.header.stamp), target))
+        self.pending_targets.append((stamp_to_ns(msg.header.stamp),
+                                     self.model.forward_kinematics(target), target))
 
     # --- control cycle -----------------------------------------------------------------
     def _on_joints(self, data: bytes) -> None:
@@ -172,26 +238,58 @@ class ControllerNode(Node):
         if parsed is None:
             self._reject('non-finite wrench')
             return
-        self.sync.put('wrench', parsed[0], parsed[1])
+        self.sync.put('wrench', parsed[0], parsed[1][[0, 1, 2, 5]])
 
     def _on_step(self, stamp_ns: int, inputs: dict) -> None:
         q, qd = inputs['joints']['position'], inputs['joints']['velocity']
-        if self.pending_gains is not None:
-            self.pd.gains, self.pending_gains = self.pending_gains, None
-        if self.pd.reference is None:
-            self.pd.reset(q)
+        self._apply_pending(q)
         due = [t for t in self.pending_targets if t[0] <= stamp_ns]
         if due:
-            self.pd.set_target(due[-1][1])
+            _, self.attractor, joint_target = due[-1]
+            if joint_target is not None:
+                self.pd.set_target(joint_target)
             self.pending_targets = [t for t in self.pending_targets if t[0] > stamp_ns]
-        tau_joint = self.pd.update(q, qd)
-        command = actuator_command(tau_joint, self.model.coupling, self.ident)
+        if self.mode == 'pd':
+            tau_joint, friction_ff = self.pd.update(q, qd), None
+            state = self.pd.reference
+        else:
+            tau_joint, friction_ff, info = self.admittance.update(
+                q, qd, self.attractor, self.attractor_velocity, inputs['wrench'],
+                self.override)
+            self.distance_clamps += info.distance_clamped
+            self.wrench_clamps += info.wrench_clamped
+            state = self.admittance.theta
+        command = actuator_command(tau_joint, self.model.coupling, self.ident,
+                                   friction_ff=friction_ff)
         if np.any(np.abs(command) >= self.ident.command_limit):
             self.saturated_cycles += 1
         self._last_command = self.command_layout.encode(stamp_ns, effort=command)
         self.cmd_pub.publish(self._last_command)
-        self.state_pub.publish(self.state_layout.encode(stamp_ns, position=self.pd.reference))
+        self.state_pub.publish(self.state_layout.encode(stamp_ns, position=state))
         self.cycles += 1
+
+    def _apply_pending(self, q: np.ndarray) -> None:
+        """Swap in new gains or a new mode between cycles; a mode switch is bumpless."""
+        if self.pd.reference is None:
+            self.pd.reset(q)
+        if self.attractor is None:
+            self.attractor = self.model.forward_kinematics(q)   # hold where the robot is
+        if self.pending_gains is not None:
+            self.pd.gains, self.pending_gains = self.pending_gains, None
+        if self.pending_admittance is not None:
+            self.admittance.gains, self.pending_admittance = self.pending_admittance, None
+        if self.pending_mode is not None:
+            mode, self.pending_mode = self.pending_mode, None
+            if mode == 'pd':
+                self.pd.reset(q)          # holds q unless the attractor is reachable
+                try:
+                    self.pd.set_target(self._ik(self.attractor))
+                except RobotModelError:
+                    pass
+            else:
+                self.admittance.set_mode(mode, q)
+            self.mode = mode
+            self.get_logger().info(f'mode {mode} (bumpless: started from the robot state)')
 
     def _republish(self) -> None:
         if self._last_command is not None:
@@ -203,6 +301,9 @@ class ControllerNode(Node):
             self, level=level, message=f'mode {self.mode}', values={
                 'mode': self.mode, 'cycles': self.cycles, 'rejected_inputs': self.rejected,
                 'saturated_cycles': self.saturated_cycles,
+                'distance_clamps': self.distance_clamps, 'wrench_clamps': self.wrench_clamps,
+                'force_override': ' '.join('x y z yaw'.split()[i]
+                                           for i in np.flatnonzero(self.override.selection)),
                 'target_reached': self.pd.settled}))
 
 

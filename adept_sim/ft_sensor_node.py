@@ -38,6 +38,9 @@ class FtSensorNode(Node):
                                                high=1000.0))
         p('tare_samples', 50, describe('samples averaged by /ft_sensor/tare', low=1,
                                        high=10000, integer=True))
+        p('tare_at_start', True, describe('tare once the first tare_samples have arrived '
+                                          '(the tool weight is not a contact force)',
+                                          read_only=True))
         p('dt_s', 0.001, describe('sample period (s)', read_only=True, low=1e-4, high=0.01))
         p('seed', 0, describe('seed of the sensor noise', read_only=True, low=0,
                               high=2**31 - 1, integer=True))
@@ -53,6 +56,7 @@ class FtSensorNode(Node):
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.sync = StampSync(('raw', 'joints'), self._on_step, repeat=self._republish)
         self._last_out = None
+        self.tare_pending = self.get_parameter('tare_at_start').value
         # Lockstep traffic as CDR bytes in fixed layouts (adept_nac.fast_cdr).
         self.raw_layout = wrench_stamped_layout('jr3_sensor')
         self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
@@ -109,6 +113,15 @@ class FtSensorNode(Node):
     def _on_step(self, stamp_ns: int, inputs: dict) -> None:
         q = inputs['joints']
         wrench_sensor = self.processor.process(inputs['raw'])
+        if self.tare_pending:
+            # Until the start-up tare the output is zero: a controller acting on the untared
+            # tool weight would move the robot, and the tare would then include inertia.
+            if self.processor.samples >= self.processor.config.tare_samples:
+                self.processor.tare()
+                self.tare_pending = False
+                self.get_logger().info('tared at start: bias '
+                                       + ' '.join(f'{v:.3f}' for v in self.processor.bias))
+            wrench_sensor = np.zeros(6)
         rotation = rotation_z(q[0] + q[1] + q[3] + self.sensor_yaw_offset)
         self._last_out = self.out_layout.encode(
             stamp_ns, wrench=wrench_to_base(wrench_sensor, rotation))
@@ -137,6 +150,8 @@ class FtSensorNode(Node):
             level, message = DiagnosticStatus.WARN, f'horizontal force saturated ({new} samples)'
         elif processor.samples == 0:
             level, message = DiagnosticStatus.WARN, 'no raw data yet'
+        elif self.tare_pending:
+            level, message = DiagnosticStatus.WARN, 'waiting for the start-up tare'
         else:
             level, message = DiagnosticStatus.OK, 'ok'
         publish_diagnostics(self, self.diag_pub, diagnostic_status(

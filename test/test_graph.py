@@ -1,5 +1,6 @@
 """End-to-end: the graph as real processes in an isolated domain."""
 
+import math
 import os
 import signal
 import subprocess
@@ -9,7 +10,8 @@ import numpy as np
 import pytest
 
 from assembly_supervisor import demo
-from assembly_supervisor.graph import GraphProcess, isolated_domain_id, make_client, wait_for
+from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, make_client,
+                                       pose_errors, wait_for)
 
 TIMEOUT_S = 60.0
 END_NS = 6_000_000_000      # the slow move of the determinism test lasts beyond this
@@ -142,3 +144,27 @@ def wait_for_child(pid, pattern, timeout_s=TIMEOUT_S):
             return True
         time.sleep(0.1)
     return False
+
+
+def test_nac_through_the_graph_settles_on_the_attractor(tmp_path):
+    params = tmp_path / 'nac.yaml'
+    params.write_text('nac_controller:\n  ros__parameters:\n    mode: nac\n')
+    domain = isolated_domain_id()
+    with GraphProcess(domain_id=domain, args=['--params-file', str(params)]):
+        client = make_client(domain)
+        try:
+            assert wait_for(lambda: client.joint_state is not None
+                            and client.attractor_pub.get_subscription_count() > 0,
+                            client, TIMEOUT_S)
+            target = client.tip_pose() + np.array([0.02, -0.01, 0.005, 0.1])
+            client.send_attractor(target)
+
+            # At this pose J1/J2 stiction over the servo gains leaves up to ~0.55 mm (claim 1
+            # is shown at its own pose in test_nac_claims); here: NAC works through the graph.
+            def settled():
+                position, yaw = pose_errors(client.tip_pose(), target)
+                return (position < 1.0e-3 and yaw < math.radians(0.2)
+                        and float(np.max(np.abs(client.joint_state[1]))) < 1e-3)
+            assert wait_for(settled, client, TIMEOUT_S), pose_errors(client.tip_pose(), target)
+        finally:
+            client.close()

@@ -2,6 +2,7 @@
 
 import os
 
+import numpy as np
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
@@ -58,7 +59,8 @@ def test_bad_gains_are_refused(node):
     assert refused(node, 'kp', [100.0, -1.0, 5.0, 1.0]) == 'kp must be positive'
     assert refused(node, 'kd', [1.0, 2.0]) == 'kd needs 4 values, got 2'
     assert refused(node, 'ki', [1.0, float('nan'), 1.0, 1.0]) == 'ki must be finite'
-    assert refused(node, 'mode', 'magic') == "unknown mode 'magic'; available: pd"
+    assert refused(node, 'mode', 'magic') == \
+        "unknown mode 'magic'; available: pd, nac, nac_original, ifc"
     assert node.set_parameters([Parameter('kp', value=[1.0, 2.0, 3.0, 4.0])])[0].successful
     assert node.pending_gains is not None and list(node.pending_gains.kp) == [1, 2, 3, 4]
 
@@ -68,3 +70,16 @@ def test_bad_sensor_parameters_are_refused(node):
     assert refused(node, 'decoupling_matrix', [1.0] * 35) == \
         'decoupling matrix needs 36 values (6x6, row-major)'
     assert refused(node, 'noise_std', [-1.0] * 6) == 'noise_std needs 6 non-negative values'
+
+
+@pytest.mark.parametrize('node', [controller], indirect=True)
+def test_admittance_gains_and_modes_are_validated_and_applied_between_cycles(node):
+    assert refused(node, 'k_vir', [100.0, -1.0, 5.0, 1.0]) == 'k_vir must be positive definite'
+    assert refused(node, 'b_vir', [1.0] * 3) == \
+        'b_vir needs 4 (diagonal) or 16 (4x4) values, got 3'
+    assert node.set_parameters([Parameter('mode', value='ifc')])[0].successful
+    assert node.mode == 'pd' and node.pending_mode == 'ifc'     # switched at the next cycle
+    assert node.set_parameters([Parameter('k_vir', value=[1000.0, 1000.0, 2000.0, 4.0])])[
+        0].successful
+    assert node.pending_admittance is not None
+    assert list(np.diag(node.pending_admittance.k_vir)) == [1000.0, 1000.0, 2000.0, 4.0]
