@@ -35,6 +35,7 @@ test: install
 
 bench: install
 	$(BIN)/python bench/lockstep.py
+	$(BIN)/python bench/nac_claims.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -108,3 +108,23 @@ def wait_for(predicate, client, timeout_s: float, period_s: float = 0.02) -> boo
         if predicate():
             return True
     return False
+
+
+def lockstep_rate(args: list, *, window_s: float = 10.0) -> float:
+    """Measure steps per wall second of a graph (bringup args) from /diagnostics (1 Hz)."""
+    domain = isolated_domain_id()
+    with GraphProcess(domain_id=domain, args=args):
+        client = make_client(domain)
+        client.destroy_subscription(next(s for s in client.subscriptions
+                                         if s.topic_name == '/joint_states'))
+        try:
+            def step():
+                return int(client.diagnostics.get('/adept_sim', {}).get('step', 0))
+            assert wait_for(lambda: step() > 1000, client, 60.0), 'graph did not start'
+            first, t0 = step(), time.monotonic()
+            wait_for(lambda: time.monotonic() - t0 > window_s, client, window_s + 5)
+            last, t1 = step(), time.monotonic()
+        finally:
+            client.close()
+    # diagnostics arrive once per second: the count is exact, the window +-1 s / window_s.
+    return (last - first) / (t1 - t0)

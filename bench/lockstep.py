@@ -19,10 +19,9 @@ from adept_nac.resources import share_file
 from adept_nac.robot_model import RobotModel
 from adept_sim.plant import load_plant
 from adept_sim.world import AdeptWorld
-from assembly_supervisor.graph import GraphProcess, isolated_domain_id, make_client, wait_for
+from assembly_supervisor.graph import lockstep_rate
 
 PURE_STEPS = 20000
-WINDOW_S = 10.0
 
 
 def pure_rate() -> float:
@@ -44,26 +43,6 @@ def pure_rate() -> float:
     return rate
 
 
-def graph_rate(args: list) -> float:
-    """Steps per wall second over a window, read from /diagnostics (1 Hz, no 1 kHz topic)."""
-    domain = isolated_domain_id()
-    with GraphProcess(domain_id=domain, args=args):
-        client = make_client(domain)
-        client.destroy_subscription(next(s for s in client.subscriptions
-                                         if s.topic_name == '/joint_states'))
-        try:
-            def step():
-                return int(client.diagnostics.get('/adept_sim', {}).get('step', 0))
-            assert wait_for(lambda: step() > 1000, client, 60.0), 'graph did not start'
-            first, t0 = step(), time.monotonic()
-            wait_for(lambda: time.monotonic() - t0 > WINDOW_S, client, WINDOW_S + 5)
-            last, t1 = step(), time.monotonic()
-        finally:
-            client.close()
-    # diagnostics arrive once per second: the count is exact, the window +-1 s / WINDOW_S.
-    return (last - first) / (t1 - t0)
-
-
 def main(argv=None) -> None:
     """Run the measurements and print the table and the JSON line."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -71,8 +50,8 @@ def main(argv=None) -> None:
                         help='measure one graph configuration (plus the pure loop)')
     args = parser.parse_args(argv)
     pure = pure_rate()
-    separate = graph_rate([]) if args.only != 'single' else float('nan')
-    single = graph_rate(['--single-process']) if args.only != 'separate' else float('nan')
+    separate = lockstep_rate([]) if args.only != 'single' else float('nan')
+    single = lockstep_rate(['--single-process']) if args.only != 'separate' else float('nan')
     rows = [('pure physics + control (no ROS)', pure, None),
             ('graph, separate processes', separate, 1500.0),
             ('graph, --single-process', single, 4000.0)]
