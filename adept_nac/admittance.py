@@ -13,11 +13,13 @@ from adept_nac.control import ControlConfigError, finite_vector, IdentifiedParam
 from adept_nac.robot_model import RobotModel
 
 MODES = ('nac', 'nac_original', 'ifc')
-# Model velocity (actuator space) at which the Coulomb feed-forward reaches its full value;
-# below it the feed-forward ramps. A steeper ramp (1 mm/s on J3) made the feed-forward flip
-# +-12 N on micrometre model motion in contact: a 55 Hz limit cycle (test_nac_claims).
-FRICTION_FF_VELOCITY = np.array([0.05, 0.05, 0.01, 0.5])
-FRICTION_FF_MEASURED = True
+# Actuator velocity (measured + planned) at which the Coulomb feed-forward reaches its full
+# value; below it the feed-forward ramps. Driven by the *model's* velocity, a 1 mm/s ramp on
+# J3 flipped +-12 N on micrometre model motion in contact (a 55 Hz limit cycle). On measured
+# plus planned velocity it cannot destabilise: it never exceeds the identified Coulomb level,
+# which is below the real friction (thesis 3.2), so friction minus feed-forward stays
+# dissipative; a narrow ramp on the nut is what rejects the J3/J4 coupling (claim 5).
+FRICTION_FF_VELOCITY = np.array([0.05, 0.05, 0.003, 0.5])
 
 
 def square_matrix(value, name: str) -> np.ndarray:
@@ -160,7 +162,10 @@ class AdmittanceController:
         self.theta = self.theta + self.omega * self.dt_s
         tau = (self.gains.kp * (self.theta - q) + self.gains.kv * (self.omega - qd)
                + jacobian.T @ f_vir)                                          # eq. (4.4)
-        psi_dot = model.coupling.actuator_positions(qd if FRICTION_FF_MEASURED else self.omega)
+        # Sign of the friction to compensate: the measured motion plus the planned one (the
+        # attractor's velocity in joint space), which announces reversals ahead of the robot.
+        planned = np.linalg.solve(jacobian, np.asarray(v_attr, float))
+        psi_dot = model.coupling.actuator_positions(qd + planned)
         friction_ff = self.ident.coulomb_friction \
             * np.clip(psi_dot / FRICTION_FF_VELOCITY, -1.0, 1.0)
         return tau, friction_ff, StepInfo(f_vir, dc, wc)

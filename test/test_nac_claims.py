@@ -36,3 +36,9 @@ def test_pressing_on_a_rigid_plate_is_steady_at_the_spring_force(k_z):
     result = claims.plate_press(k_z=k_z)
     assert result['ripple'] < 0.05
     assert result['mean_n'] == pytest.approx(result['expected_n'], rel=0.05)
+
+
+def test_nac_rejects_the_j3_j4_coupling_in_contact():
+    nac = claims.coupling_ripple(mode='nac')
+    ifc = claims.coupling_ripple(mode='ifc')
+    assert nac <= 0.5 * ifc
