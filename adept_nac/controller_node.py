@@ -14,6 +14,7 @@ import numpy as np
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from adept_nac.admittance import (AdmittanceController, AdmittanceGains, ForceOverride,
@@ -22,13 +23,15 @@ from adept_nac.control import (actuator_command, ControlConfigError, IdentifiedP
                                JointPd, PdGains)
 from adept_nac.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_nac.node_common import (accept, all_finite, arm_values, describe, diagnostic_status,
-                                   LOCKSTEP_QOS, parse_joint_state, parse_wrench,
+                                   LOCKSTEP_QOS, parse_joint_state,
                                    publish_diagnostics, refuse, run_node, stamp_to_ns,
                                    StampSync)
 from adept_nac.resources import resolve
 from adept_nac.robot_model import JOINT_NAMES, RobotModel, RobotModelError
 
 MODES = ('pd',) + ADMITTANCE_MODES
+UNTARED_FRAME = 'untared'                  # ft_sensor's frame id before its start-up tare
+STALE_WRENCH_NS = 20_000_000               # no wrench for 20 ms of sim time: safe hold
 GAIN_PARAMETERS = ('kp', 'kd', 'ki', 'integral_limit', 'max_joint_velocity')
 ADMITTANCE_PARAMETERS = ('k_vir', 'b_vir', 'nac_kp', 'nac_kv', 'max_distance', 'max_wrench')
 # Admittance defaults (SI; x, y, z, yaw): z damping ratio 0.8 on the 18 kg of J3, the stiff
@@ -64,7 +67,7 @@ class ControllerNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('nac_controller', **kwargs)
         p = self.declare_parameter
-        p('mode', 'pd', describe(f"control law, one of {', '.join(MODES)}"))
+        p('mode', 'nac', describe(f"control law, one of {', '.join(MODES)}"))
         for name, value in DEFAULT_GAINS.items():
             p(name, value, describe(f'pd: {name} per joint (joint1..joint4, SI units)'))
         for name, value in DEFAULT_ADMITTANCE.items():
@@ -98,6 +101,11 @@ class ControllerNode(Node):
         self.f_env = np.zeros(4)
         self.distance_clamps = 0
         self.wrench_clamps = 0
+        self.sensor_tared = False
+        self.safe_hold = False
+        self.last_wrench = np.zeros(4)
+        self.last_wrench_ns = None
+        self.stale_cycles = 0
         self.pending_gains = None
         self.pending_targets = []      # (activation ns, joint target)
         try:
@@ -231,16 +239,33 @@ class ControllerNode(Node):
         if parsed is None:
             self._reject('malformed or non-finite joint state')
             return
-        self.sync.put('joints', parsed[0], parsed[1])
+        stamp_ns, joints = parsed
+        if self.mode != 'pd' and self.last_wrench_ns is not None \
+                and stamp_ns - self.last_wrench_ns > STALE_WRENCH_NS:
+            # No wrench for too long (realtime): answer from the joints alone, in safe hold.
+            self.stale_cycles += 1
+            self._on_step(stamp_ns, {'joints': joints, 'wrench': np.zeros(4)}, stale=True)
+            return
+        self.sync.put('joints', stamp_ns, joints)
 
     def _on_wrench(self, data: bytes) -> None:
-        parsed = parse_wrench(self.wrench_layout, data)
-        if parsed is None:
-            self._reject('non-finite wrench')
-            return
-        self.sync.put('wrench', parsed[0], parsed[1][[0, 1, 2, 5]])
+        fast = self.wrench_layout.decode(data)
+        if fast is not None:
+            stamp_ns, wrench, frame = fast[0], fast[1]['wrench'], 'base_link'
+        else:
+            msg = deserialize_message(data, WrenchStamped)
+            f, t = msg.wrench.force, msg.wrench.torque
+            stamp_ns, frame = stamp_to_ns(msg.header.stamp), msg.header.frame_id
+            wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+        self.sensor_tared = frame != UNTARED_FRAME
+        if np.isfinite(wrench).all():
+            self.last_wrench = wrench[[0, 1, 2, 5]].copy()
+        else:
+            self._reject('non-finite wrench (the last valid one is held)')
+        self.last_wrench_ns = stamp_ns
+        self.sync.put('wrench', stamp_ns, self.last_wrench)
 
-    def _on_step(self, stamp_ns: int, inputs: dict) -> None:
+    def _on_step(self, stamp_ns: int, inputs: dict, stale: bool = False) -> None:
         q, qd = inputs['joints']['position'], inputs['joints']['velocity']
         self._apply_pending(q)
         due = [t for t in self.pending_targets if t[0] <= stamp_ns]
@@ -249,9 +274,19 @@ class ControllerNode(Node):
             if joint_target is not None:
                 self.pd.set_target(joint_target)
             self.pending_targets = [t for t in self.pending_targets if t[0] > stamp_ns]
+        hold = self.mode != 'pd' and (stale or not self.sensor_tared)
+        if self.safe_hold != hold:
+            self.safe_hold = hold
+            self.get_logger().warning('safe hold: sensor stale or not tared; model frozen at '
+                                      'the robot, attractor ignored' if hold else
+                                      'safe hold released: fresh, tared sensor data')
         if self.mode == 'pd':
             tau_joint, friction_ff = self.pd.update(q, qd), None
             state = self.pd.reference
+        elif hold:
+            self.admittance.reset(q)                  # the model stays on the robot
+            tau_joint, friction_ff = -self.admittance.gains.kv * qd, None
+            state = q
         else:
             tau_joint, friction_ff, info = self.admittance.update(
                 q, qd, self.attractor, self.attractor_velocity, inputs['wrench'],
@@ -296,12 +331,14 @@ class ControllerNode(Node):
             self.cmd_pub.publish(self._last_command)
 
     def _publish_diagnostics(self) -> None:
-        level = DiagnosticStatus.WARN if self.rejected else DiagnosticStatus.OK
+        level = DiagnosticStatus.WARN if self.rejected or self.safe_hold \
+            else DiagnosticStatus.OK
         publish_diagnostics(self, self.diag_pub, diagnostic_status(
             self, level=level, message=f'mode {self.mode}', values={
                 'mode': self.mode, 'cycles': self.cycles, 'rejected_inputs': self.rejected,
                 'saturated_cycles': self.saturated_cycles,
                 'distance_clamps': self.distance_clamps, 'wrench_clamps': self.wrench_clamps,
+                'safe_hold': self.safe_hold, 'stale_sensor_cycles': self.stale_cycles,
                 'force_override': ' '.join('x y z yaw'.split()[i]
                                            for i in np.flatnonzero(self.override.selection)),
                 'target_reached': self.pd.settled}))

@@ -22,6 +22,7 @@ from adept_sim.ft_processing import (FtConfig, FtConfigError, FtProcessor, rotat
                                      wrench_to_base)
 
 IDENTITY6 = np.eye(6).ravel().tolist()
+UNTARED_FRAME = 'untared'
 
 
 class FtSensorNode(Node):
@@ -61,6 +62,8 @@ class FtSensorNode(Node):
         self.raw_layout = wrench_stamped_layout('jr3_sensor')
         self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
         self.out_layout = wrench_stamped_layout('base_link')
+        # Before the start-up tare the output is zero and says so in its frame id.
+        self.untared_layout = wrench_stamped_layout(UNTARED_FRAME)
         self.create_subscription(WrenchStamped, '/ft_sensor/raw', self._on_raw, LOCKSTEP_QOS,
                                  raw=True)
         self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS,
@@ -114,14 +117,16 @@ class FtSensorNode(Node):
         q = inputs['joints']
         wrench_sensor = self.processor.process(inputs['raw'])
         if self.tare_pending:
-            # Until the start-up tare the output is zero: a controller acting on the untared
-            # tool weight would move the robot, and the tare would then include inertia.
+            # Until the start-up tare the output is zero in frame 'untared': a controller acting
+            # on the tool's weight or moving the robot would spoil the tare (it holds instead).
             if self.processor.samples >= self.processor.config.tare_samples:
                 self.processor.tare()
                 self.tare_pending = False
                 self.get_logger().info('tared at start: bias '
                                        + ' '.join(f'{v:.3f}' for v in self.processor.bias))
-            wrench_sensor = np.zeros(6)
+            self._last_out = self.untared_layout.encode(stamp_ns, wrench=np.zeros(6))
+            self.pub.publish(self._last_out)
+            return
         rotation = rotation_z(q[0] + q[1] + q[3] + self.sensor_yaw_offset)
         self._last_out = self.out_layout.encode(
             stamp_ns, wrench=wrench_to_base(wrench_sensor, rotation))

@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 
+from adept_nac.resources import share_file
 from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, make_client,
                                        pose_errors, wait_for)
 
@@ -72,7 +73,10 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
     parser.add_argument('--single-process', action='store_true')
     args = parser.parse_args(argv)
-    rows = run(bringup_args=['--single-process'] if args.single_process else [])
+    bringup_args = ['--params-file', str(share_file('config/joint_control.yaml'))]
+    if args.single_process:
+        bringup_args.append('--single-process')
+    rows = run(bringup_args=bringup_args)
     ok = all(row['ok'] for row in rows)
     print('demo: all targets reached' if ok else 'demo: a target was NOT reached')
     sys.exit(0 if ok else 1)

@@ -9,6 +9,7 @@ import sys
 import numpy as np
 import pytest
 
+from adept_nac.resources import share_file
 from assembly_supervisor import demo
 from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, make_client,
                                        pose_errors, wait_for)
@@ -33,7 +34,8 @@ def client_for():
 
 
 def test_the_robot_reaches_three_cartesian_targets():
-    rows = demo.run(timeout_s=TIMEOUT_S)
+    rows = demo.run(timeout_s=TIMEOUT_S, bringup_args=[
+        '--params-file', str(share_file('config/joint_control.yaml'))])
     for row in rows:
         assert row['ok'], row
         assert row['position_error_mm'] < 1.0 and row['yaw_error_deg'] < 0.5
@@ -49,6 +51,7 @@ adept_sim:
     lockstep_timeout_s: 2.0
 nac_controller:
   ros__parameters:
+    mode: pd
     initial_target: [0.10, 0.55, 0.22, 0.5]
     max_joint_velocity: [0.1, 0.1, 0.01, 0.1]
 """)
@@ -146,11 +149,9 @@ def wait_for_child(pid, pattern, timeout_s=TIMEOUT_S):
     return False
 
 
-def test_nac_through_the_graph_settles_on_the_attractor(tmp_path):
-    params = tmp_path / 'nac.yaml'
-    params.write_text('nac_controller:\n  ros__parameters:\n    mode: nac\n')
+def test_nac_through_the_graph_settles_on_the_attractor():
     domain = isolated_domain_id()
-    with GraphProcess(domain_id=domain, args=['--params-file', str(params)]):
+    with GraphProcess(domain_id=domain):         # nac is the default mode
         client = make_client(domain)
         try:
             assert wait_for(lambda: client.joint_state is not None
@@ -165,6 +166,7 @@ def test_nac_through_the_graph_settles_on_the_attractor(tmp_path):
                 position, yaw = pose_errors(client.tip_pose(), target)
                 return (position < 1.0e-3 and yaw < math.radians(0.2)
                         and float(np.max(np.abs(client.joint_state[1]))) < 1e-3)
-            assert wait_for(settled, client, TIMEOUT_S), pose_errors(client.tip_pose(), target)
+            assert wait_for(settled, client, TIMEOUT_S), (pose_errors(client.tip_pose(), target),
+                                                          client.diagnostics)
         finally:
             client.close()

@@ -78,8 +78,36 @@ def test_admittance_gains_and_modes_are_validated_and_applied_between_cycles(nod
     assert refused(node, 'b_vir', [1.0] * 3) == \
         'b_vir needs 4 (diagonal) or 16 (4x4) values, got 3'
     assert node.set_parameters([Parameter('mode', value='ifc')])[0].successful
-    assert node.mode == 'pd' and node.pending_mode == 'ifc'     # switched at the next cycle
+    assert node.mode == 'nac' and node.pending_mode == 'ifc'    # switched at the next cycle
     assert node.set_parameters([Parameter('k_vir', value=[1000.0, 1000.0, 2000.0, 4.0])])[
         0].successful
     assert node.pending_admittance is not None
     assert list(np.diag(node.pending_admittance.k_vir)) == [1000.0, 1000.0, 2000.0, 4.0]
+
+
+def joint_bytes(stamp_ns, q):
+    from adept_nac.fast_cdr import joint_state_layout
+    from adept_nac.robot_model import JOINT_NAMES
+    layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
+    return layout.encode(stamp_ns, position=q, velocity=[0.0] * 4, effort=[0.0] * 4)
+
+
+def wrench_bytes(stamp_ns, wrench, frame='base_link'):
+    from adept_nac.fast_cdr import wrench_stamped_layout
+    return wrench_stamped_layout(frame).encode(stamp_ns, wrench=wrench)
+
+
+@pytest.mark.parametrize('node', [controller], indirect=True)
+def test_safe_hold_until_the_sensor_is_tared_and_when_it_goes_stale(node):
+    q = [0.3, 1.5707963, -0.1, 0.2]
+    node._on_wrench(wrench_bytes(0, [0.0] * 6, frame='untared'))
+    node._on_joints(joint_bytes(0, q))
+    assert node.safe_hold                              # untared: model frozen at the robot
+    np.testing.assert_allclose(node.admittance.theta, q)
+    node._on_wrench(wrench_bytes(1_000_000, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    node._on_joints(joint_bytes(1_000_000, q))
+    assert not node.safe_hold
+    node._on_wrench(wrench_bytes(2_000_000, [float('nan')] * 6))
+    assert node.rejected == 1 and list(node.last_wrench) == [1.0, 0.0, 0.0, 0.0]   # held
+    node._on_joints(joint_bytes(30_000_000, q))        # no wrench for 28 ms of sim time
+    assert node.safe_hold and node.stale_cycles == 1
