@@ -16,7 +16,9 @@ from geometry_msgs.msg import WrenchStamped
 import numpy as np
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -65,6 +67,9 @@ class SimNode(Node):
         p('seed', 0, describe('seed of every random choice of the simulation', read_only=True,
                               low=0, high=2**31 - 1, integer=True))
         p('gui', False, describe('open the PyBullet GUI', read_only=True))
+        p('plate', Parameter.Type.DOUBLE_ARRAY,
+          describe('a rigid plate to press on: [x, y, top z, half x, half y, half thickness] '
+                   '(m, base frame); unset: none', read_only=True))
         p('diagnostics_period_s', 1.0, describe('wall period of /diagnostics', read_only=True,
                                                 low=0.05, high=60.0))
         self.clock_mode = self.get_parameter('clock_mode').value
@@ -83,6 +88,7 @@ class SimNode(Node):
                                 solver_iterations=self.get_parameter('solver_iterations').value,
                                 gui=self.get_parameter('gui').value)
         self.world.reset(self.initial_q)
+        self._add_plate()
         self.dt_ns = int(round(self.get_parameter('dt_s').value * 1e9))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -115,6 +121,18 @@ class SimNode(Node):
         self.clock_layout = clock_layout()
         self.command_layout = joint_state_layout(JOINT_NAMES, position=0, velocity=0, effort=4)
         self._publish_state()
+
+    def _add_plate(self) -> None:
+        try:
+            plate = list(self.get_parameter('plate').value)
+        except ParameterUninitializedException:
+            return
+        if len(plate) != 6 or not all(math.isfinite(v) for v in plate) \
+                or min(plate[3:]) <= 0.0:
+            raise ValueError('plate needs [x, y, top z, half x, half y, half thickness] with '
+                             'positive half sizes')
+        x, y, top, hx, hy, hz = plate
+        self.world.add_box((hx, hy, hz), (x, y, top - hz))
 
     # --- parameters --------------------------------------------------------------------
     def _on_set_parameters(self, params) -> object:

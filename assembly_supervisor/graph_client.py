@@ -3,7 +3,7 @@
 import math
 
 from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import PoseStamped
+from geometry_msgs.msg import PoseStamped, WrenchStamped
 import numpy as np
 import rclpy
 from rclpy.experimental import EventsExecutor
@@ -27,6 +27,9 @@ class GraphClient(Node):
         self.command_pub = self.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
         self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+        self.create_subscription(WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
+                                 LOCKSTEP_QOS)
+        self.wrench = None
         self.record = record_joint_states
         self.trajectory = {}
         self.joint_state = None
@@ -44,6 +47,10 @@ class GraphClient(Node):
         self.stamp_ns = stamp_to_ns(msg.header.stamp)
         if self.record:
             self.trajectory[self.stamp_ns] = tuple(position.tolist())
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        f, t = msg.wrench.force, msg.wrench.torque
+        self.wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:

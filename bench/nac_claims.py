@@ -76,10 +76,22 @@ def compute_time_us() -> tuple:
     return statistics.median(samples), float(np.percentile(samples, 99))
 
 
-def graph_rate_nac() -> float:
-    """Lockstep steps/s of the separate-process graph with mode nac (free space)."""
+# In contact: a plate 5 mm below the home TCP (0.425, 0.375, 0.21), attractor 10 mm into it.
+CONTACT_PARAMS = """adept_sim:
+  ros__parameters:
+    plate: [0.425, 0.375, 0.205, 0.1, 0.1, 0.01]
+nac_controller:
+  ros__parameters:
+    initial_target: [0.425, 0.375, 0.195, 1.5707963]
+"""
+
+
+def graph_rate_nac(*, contact: bool) -> float:
+    """Lockstep steps/s of the separate-process graph in mode nac (the default)."""
+    if not contact:
+        return lockstep_rate([])
     with tempfile.NamedTemporaryFile('w', suffix='.yaml', delete=False) as params:
-        params.write('nac_controller:\n  ros__parameters:\n    mode: nac\n')
+        params.write(CONTACT_PARAMS)
     try:
         return lockstep_rate(['--params-file', params.name])
     finally:
@@ -90,19 +102,22 @@ def main() -> None:
     """Print the table and the JSON line."""
     rows = claim_rows()
     median_us, p99_us = compute_time_us()
-    rate = graph_rate_nac()
+    rate = graph_rate_nac(contact=False)
+    rate_contact = graph_rate_nac(contact=True)
     print(f"{'claim':<80}{'nac':>22}{'comparison':>16}  {'target':<28}result")
     for claim, nac, other, target, ok in rows:
         print(f"{claim:<80}{nac:>22}{other:>16}  {target:<28}{'pass' if ok else 'FAIL'}")
     print(f'controller cycle: median {median_us:.1f} us, p99 {p99_us:.1f} us (target median '
           '<= 150 us)')
-    print(f'graph, separate processes, mode nac, free space: {rate:.0f} steps/s '
-          f'(RTF {rate / 1000:.2f}); in contact: not measured (adept_sim has no fixture yet)')
+    print(f'graph, separate processes, mode nac: free space {rate:.0f} steps/s '
+          f'(RTF {rate / 1000:.2f}), pressing on a plate {rate_contact:.0f} steps/s '
+          f'(RTF {rate_contact / 1000:.2f})')
     print(json.dumps({'claims_passed': sum(r[4] for r in rows), 'claims': len(rows),
                       'claim5_p2p_nac_n': float(rows[-1][1]),
                       'claim5_p2p_ifc_n': float(rows[-1][2]),
                       'cycle_median_us': round(median_us, 1), 'cycle_p99_us': round(p99_us, 1),
-                      'graph_nac_steps_per_s': round(rate)}))
+                      'graph_nac_steps_per_s': round(rate),
+                      'graph_nac_contact_steps_per_s': round(rate_contact)}))
 
 
 if __name__ == '__main__':

@@ -170,3 +170,28 @@ def test_nac_through_the_graph_settles_on_the_attractor():
                                                           client.diagnostics)
         finally:
             client.close()
+
+
+def test_nac_presses_on_a_plate_with_the_spring_force(tmp_path):
+    # plate top 5 mm below the home TCP, attractor 10 mm into it: K_z (3000 N/m) * 10 mm
+    params = tmp_path / 'press.yaml'
+    params.write_text("""adept_sim:
+  ros__parameters:
+    plate: [0.425, 0.375, 0.205, 0.1, 0.1, 0.01]
+nac_controller:
+  ros__parameters:
+    initial_target: [0.425, 0.375, 0.195, 1.5707963]
+""")
+    domain = isolated_domain_id()
+    with GraphProcess(domain_id=domain, args=['--params-file', str(params)]):
+        client = make_client(domain)
+        try:
+            assert wait_for(lambda: client.stamp_ns is not None and client.stamp_ns > 3e9
+                            and client.wrench is not None, client, TIMEOUT_S)
+            forces = []
+            assert wait_for(lambda: forces.append(client.wrench[2]) or len(forces) > 50,
+                            client, TIMEOUT_S)
+        finally:
+            client.close()
+    assert np.mean(forces) == pytest.approx(30.0, rel=0.05)
+    assert np.ptp(forces) < 0.05 * np.mean(forces)
