@@ -105,6 +105,7 @@ class ControllerNode(Node):
         self.safe_hold = False
         self.last_wrench = np.zeros(4)
         self.last_wrench_ns = None
+        self.last_joints = None
         self.stale_cycles = 0
         self.pending_gains = None
         self.pending_targets = []      # (activation ns, joint target)
@@ -117,6 +118,8 @@ class ControllerNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.cmd_pub = self.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
         self.state_pub = self.create_publisher(JointState, '/nac/state', LOCKSTEP_QOS)
+        self.virtual_pub = self.create_publisher(WrenchStamped, '/nac/virtual_wrench',
+                                                 LOCKSTEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.sync = StampSync(('joints', 'wrench'), self._on_step, repeat=self._republish)
         self._last_command = None
@@ -125,6 +128,7 @@ class ControllerNode(Node):
         self.wrench_layout = wrench_stamped_layout('base_link')
         self.command_layout = joint_state_layout(JOINT_NAMES, position=0, velocity=0, effort=4)
         self.state_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=0, effort=0)
+        self.virtual_layout = wrench_stamped_layout('base_link')
         self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS,
                                  raw=True)
         self.create_subscription(WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
@@ -237,9 +241,15 @@ class ControllerNode(Node):
     def _on_joints(self, data: bytes) -> None:
         parsed = parse_joint_state(self.joint_layout, data, ('position', 'velocity'))
         if parsed is None:
-            self._reject('malformed or non-finite joint state')
-            return
+            fast = self.joint_layout.decode(data)
+            if fast is None or self.last_joints is None:
+                self._reject('malformed joint state')
+                return
+            # Non-finite values in the lockstep layout: rejected, the last valid ones held.
+            self._reject('non-finite joint state (the last valid one is held)')
+            parsed = (fast[0], self.last_joints)
         stamp_ns, joints = parsed
+        self.last_joints = {k: v.copy() for k, v in joints.items()}
         if self.mode != 'pd' and self.last_wrench_ns is not None \
                 and stamp_ns - self.last_wrench_ns > STALE_WRENCH_NS:
             # No wrench for too long (realtime): answer from the joints alone, in safe hold.
@@ -294,6 +304,9 @@ class ControllerNode(Node):
             self.distance_clamps += info.distance_clamped
             self.wrench_clamps += info.wrench_clamped
             state = self.admittance.theta
+            self.virtual_pub.publish(self.virtual_layout.encode(
+                stamp_ns, wrench=[info.f_vir[0], info.f_vir[1], info.f_vir[2], 0.0, 0.0,
+                                  info.f_vir[3]]))
         command = actuator_command(tau_joint, self.model.coupling, self.ident,
                                    friction_ff=friction_ff)
         if np.any(np.abs(command) >= self.ident.command_limit):

@@ -111,3 +111,27 @@ def test_safe_hold_until_the_sensor_is_tared_and_when_it_goes_stale(node):
     assert node.rejected == 1 and list(node.last_wrench) == [1.0, 0.0, 0.0, 0.0]   # held
     node._on_joints(joint_bytes(30_000_000, q))        # no wrench for 28 ms of sim time
     assert node.safe_hold and node.stale_cycles == 1
+
+
+@pytest.mark.parametrize('node', [controller], indirect=True)
+def test_force_command_nan_releases_an_axis_and_inf_is_refused(node):
+    from geometry_msgs.msg import WrenchStamped
+    nan = float('nan')
+    msg = WrenchStamped()
+    msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = nan, nan, -20.0
+    msg.wrench.torque.z = nan
+    node._on_force_command(msg)
+    assert list(node.override.selection) == [False, False, True, False]
+    assert node.override.wrench[2] == -20.0
+    msg.wrench.force.z = float('inf')
+    node._on_force_command(msg)
+    assert node.rejected == 1 and node.override.wrench[2] == -20.0
+
+
+@pytest.mark.parametrize('node', [controller], indirect=True)
+def test_non_finite_joint_state_holds_the_last_valid_one(node):
+    q = [0.3, 1.5707963, -0.1, 0.2]
+    node._on_joints(joint_bytes(0, q))
+    node._on_joints(joint_bytes(1_000_000, [0.3, float('nan'), -0.1, 0.2]))
+    assert node.rejected == 1
+    np.testing.assert_allclose(node.last_joints['position'], q)
