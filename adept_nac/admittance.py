@@ -107,6 +107,7 @@ class AdmittanceController:
         self.dt_s = float(dt_s)
         self.mode = mode
         self.inertia = np.diag(ident.inertia)
+        self.inertia_diagonal = np.asarray(ident.inertia, float)
         self.theta = None
         self.omega = None
 
@@ -140,8 +141,9 @@ class AdmittanceController:
             self.reset(q)
         model = self.model
         jacobian = model.jacobian(q)
-        p = model.forward_kinematics(q)
-        v = jacobian @ qd
+        if self.mode != 'nac':           # the robot's own pose: only eq. (4.1) and (5.1)
+            p = model.forward_kinematics(q)
+            v = jacobian @ qd
         if self.mode == 'ifc':
             # eq. (5.1): spring to the attractor, damping on the actual velocity.
             f_vir, dc, wc = self._virtual_wrench(p_attr, np.zeros(4), p, v, override)
@@ -157,14 +159,15 @@ class AdmittanceController:
             p_ref, v_ref = p, v
         f_vir, dc, wc = self._virtual_wrench(p_attr, v_attr, p_ref, v_ref, override)
         tau_model = jacobian_m.T @ (f_vir + np.asarray(f_env, float))        # eq. (4.2)
-        alpha = np.linalg.solve(self.inertia, tau_model)                      # eq. (4.3)
+        alpha = tau_model / self.inertia_diagonal        # eq. (4.3), H diagonal
         self.omega = self.omega + alpha * self.dt_s
         self.theta = self.theta + self.omega * self.dt_s
         tau = (self.gains.kp * (self.theta - q) + self.gains.kv * (self.omega - qd)
                + jacobian.T @ f_vir)                                          # eq. (4.4)
         # Sign of the friction to compensate: the measured motion plus the planned one (the
         # attractor's velocity in joint space), which announces reversals ahead of the robot.
-        planned = np.linalg.solve(jacobian, np.asarray(v_attr, float))
+        v_attr = np.asarray(v_attr, float)
+        planned = np.linalg.solve(jacobian, v_attr) if v_attr.any() else 0.0
         psi_dot = model.coupling.actuator_positions(qd + planned)
         friction_ff = self.ident.coulomb_friction \
             * np.clip(psi_dot / FRICTION_FF_VELOCITY, -1.0, 1.0)

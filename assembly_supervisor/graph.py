@@ -115,8 +115,9 @@ def lockstep_rate(args: list, *, window_s: float = 10.0) -> float:
     domain = isolated_domain_id()
     with GraphProcess(domain_id=domain, args=args):
         client = make_client(domain)
-        client.destroy_subscription(next(s for s in client.subscriptions
-                                         if s.topic_name == '/joint_states'))
+        for subscription in [s for s in client.subscriptions
+                             if s.topic_name in ('/joint_states', '/ft_sensor/wrench')]:
+            client.destroy_subscription(subscription)   # 1 kHz topics would load the bench
         try:
             def step():
                 return int(client.diagnostics.get('/adept_sim', {}).get('step', 0))

@@ -1,4 +1,4 @@
-"""Free-space lockstep benchmark: steps/s and real-time factor of the graph.
+"""Free-space lockstep benchmark (joint control): steps/s and real-time factor of the graph.
 
 Measures (1) pure physics + control in one Python loop (no ROS), (2) the graph as separate
 processes, (3) the graph with --single-process; the messaging overhead per step is the graph
@@ -50,8 +50,11 @@ def main(argv=None) -> None:
                         help='measure one graph configuration (plus the pure loop)')
     args = parser.parse_args(argv)
     pure = pure_rate()
-    separate = lockstep_rate([]) if args.only != 'single' else float('nan')
-    single = lockstep_rate(['--single-process']) if args.only != 'separate' else float('nan')
+    # The foundation's figure: joint control (pd), as in the pure loop; NAC: nac_claims.py.
+    pd = ['--params-file', str(share_file('config/joint_control.yaml'))]
+    separate = lockstep_rate(pd) if args.only != 'single' else float('nan')
+    single = lockstep_rate(pd + ['--single-process']) if args.only != 'separate' \
+        else float('nan')
     rows = [('pure physics + control (no ROS)', pure, None),
             ('graph, separate processes', separate, 1500.0),
             ('graph, --single-process', single, 4000.0)]
