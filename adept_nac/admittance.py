@@ -21,6 +21,17 @@ MODES = ('nac', 'nac_original', 'ifc')
 # dissipative; a narrow ramp on the nut is what rejects the J3/J4 coupling (claim 5).
 FRICTION_FF_VELOCITY = np.array([0.05, 0.05, 0.003, 0.5])
 
+# Admittance defaults (SI; x, y, z, yaw): z damping ratio 0.8 on the 18 kg of J3, the stiff
+# inner servo of eq. (4.4) critically damped on the identified joint inertias.
+DEFAULT_ADMITTANCE = {
+    'k_vir': [2000.0, 2000.0, 3000.0, 5.0],
+    'b_vir': [150.0, 150.0, 372.0, 0.4],
+    'nac_kp': [6000.0, 3000.0, 40000.0, 120.0],
+    'nac_kv': [390.0, 160.0, 1700.0, 2.0],
+    'max_distance': [0.05, 0.05, 0.05, 0.5],
+    'max_wrench': [100.0, 100.0, 150.0, 4.0],
+}
+
 
 def square_matrix(value, name: str) -> np.ndarray:
     """Return a 4x4 matrix from 4 values (diagonal) or 16 (row-major)."""
@@ -177,3 +188,12 @@ class AdmittanceController:
         """Apparent task-space inertia of the model, (J H^-1 J^T)^-1."""
         jacobian = self.model.jacobian(q)
         return np.linalg.inv(jacobian @ np.linalg.solve(self.inertia, jacobian.T))
+
+
+def default_gains(**overrides) -> AdmittanceGains:
+    """Return the nac_controller's default gains (DEFAULT_ADMITTANCE), some replaced."""
+    values = dict(DEFAULT_ADMITTANCE, **overrides)
+    return AdmittanceGains.create(k_vir=values['k_vir'], b_vir=values['b_vir'],
+                                  kp=values['nac_kp'], kv=values['nac_kv'],
+                                  max_distance=values['max_distance'],
+                                  max_wrench=values['max_wrench'])

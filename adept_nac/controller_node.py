@@ -16,9 +16,11 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from std_srvs.srv import SetBool
 
-from adept_nac.admittance import (AdmittanceController, AdmittanceGains, ForceOverride,
-                                  MODES as ADMITTANCE_MODES)
+from adept_nac.admittance import (AdmittanceController, AdmittanceGains, DEFAULT_ADMITTANCE,
+                                  ForceOverride, MODES as ADMITTANCE_MODES)
+from adept_nac.attractor import AttractorTrack
 from adept_nac.control import (actuator_command, ControlConfigError, IdentifiedParams,
                                JointPd, PdGains)
 from adept_nac.fast_cdr import joint_state_layout, wrench_stamped_layout
@@ -34,16 +36,6 @@ UNTARED_FRAME = 'untared'                  # ft_sensor's frame id before its sta
 STALE_WRENCH_NS = 20_000_000               # no wrench for 20 ms of sim time: safe hold
 GAIN_PARAMETERS = ('kp', 'kd', 'ki', 'integral_limit', 'max_joint_velocity')
 ADMITTANCE_PARAMETERS = ('k_vir', 'b_vir', 'nac_kp', 'nac_kv', 'max_distance', 'max_wrench')
-# Admittance defaults (SI; x, y, z, yaw): z damping ratio 0.8 on the 18 kg of J3, the stiff
-# inner servo of eq. (4.4) critically damped on the identified joint inertias.
-DEFAULT_ADMITTANCE = {
-    'k_vir': [2000.0, 2000.0, 3000.0, 5.0],
-    'b_vir': [150.0, 150.0, 372.0, 0.4],
-    'nac_kp': [6000.0, 3000.0, 40000.0, 120.0],
-    'nac_kv': [390.0, 160.0, 1700.0, 2.0],
-    'max_distance': [0.05, 0.05, 0.05, 0.5],
-    'max_wrench': [100.0, 100.0, 150.0, 4.0],
-}
 # Defaults: critically damped on the identified inertias (6.5, 2.1, 18, 0.008); integral
 # clamped near the Coulomb levels (8, 4.5, 12, 0.37) so it only removes stiction offsets.
 DEFAULT_GAINS = {
@@ -95,9 +87,10 @@ class ControllerNode(Node):
                                                mode=self.mode if self.mode != 'pd' else 'nac')
         self.pending_admittance = None
         self.pending_mode = None
-        self.attractor = None           # (x, y, z, yaw) of the tip frame
-        self.attractor_velocity = np.zeros(4)
-        self.override = ForceOverride.none()
+        self.attractor = None           # (x, y, z, yaw) of the tip frame, this cycle
+        self.track = AttractorTrack()   # stamped attractor, velocity and force commands
+        self.now_ns = 0
+        self.enabled = True
         self.f_env = np.zeros(4)
         self.distance_clamps = 0
         self.wrench_clamps = 0
@@ -108,6 +101,7 @@ class ControllerNode(Node):
         self.last_joints = None
         self.stale_cycles = 0
         self.pending_gains = None
+        self.pending_enable = None
         self.pending_targets = []      # (activation ns, joint target)
         try:
             initial = list(self.get_parameter('initial_target').value)
@@ -115,6 +109,7 @@ class ControllerNode(Node):
             initial = []        # unset: hold where the robot is
         if initial:
             self.pending_targets.append((0, np.asarray(initial, float), self._ik(initial)))
+            self.track.push(0, 'pose', np.asarray(initial, float))
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.cmd_pub = self.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
         self.state_pub = self.create_publisher(JointState, '/nac/state', LOCKSTEP_QOS)
@@ -139,6 +134,7 @@ class ControllerNode(Node):
         self.create_subscription(WrenchStamped, '/nac/force_command', self._on_force_command,
                                  10)
         self.create_subscription(JointState, '/nac/joint_target', self._on_joint_target, 10)
+        self.create_service(SetBool, '/nac/enable', self._on_enable)
         self.create_timer(1.0, self._publish_diagnostics)
         self.cycles = 0
         self.rejected = 0
@@ -207,7 +203,9 @@ class ControllerNode(Node):
                 self._reject(f'attractor unreachable: {error}')
                 return
             target = None     # fine for an attractor (e.g. below a surface), not for pd
-        self.pending_targets.append((stamp_to_ns(msg.header.stamp), pose, target))
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        self.pending_targets.append((stamp_ns, pose, target))
+        self.track.push(stamp_ns, 'pose', pose, now_ns=self.now_ns)
 
     def _on_attractor_velocity(self, msg: TwistStamped) -> None:
         twist = msg.twist
@@ -215,7 +213,8 @@ class ControllerNode(Node):
         if not all_finite(values):
             self._reject('non-finite attractor velocity')
             return
-        self.attractor_velocity = np.array(values)
+        self.track.push(stamp_to_ns(msg.header.stamp), 'velocity', np.array(values),
+                        now_ns=self.now_ns)
 
     def _on_force_command(self, msg: WrenchStamped) -> None:
         f, t = msg.wrench.force, msg.wrench.torque
@@ -224,7 +223,9 @@ class ControllerNode(Node):
             self._reject('infinite force command (NaN releases an axis)')
             return
         selection = np.isfinite(values)
-        self.override = ForceOverride(selection, np.where(selection, values, 0.0))
+        self.track.push(stamp_to_ns(msg.header.stamp), 'force',
+                        ForceOverride(selection, np.where(selection, values, 0.0)),
+                        now_ns=self.now_ns)
 
     def _on_joint_target(self, msg: JointState) -> None:
         target = arm_values(msg.name, msg.position)
@@ -234,8 +235,18 @@ class ControllerNode(Node):
         if not self.model.within_limits(target):
             self._reject(f'joint target {np.round(target, 4).tolist()} outside the limits')
             return
-        self.pending_targets.append((stamp_to_ns(msg.header.stamp),
-                                     self.model.forward_kinematics(target), target))
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        pose = self.model.forward_kinematics(target)
+        self.pending_targets.append((stamp_ns, pose, target))
+        self.track.push(stamp_ns, 'pose', pose, now_ns=self.now_ns)
+
+    def _on_enable(self, request, response):
+        """Disable: zero effort from the next cycle (thesis ACCEPT); enable: hold, bumpless."""
+        if request.data != self.enabled:
+            self.pending_enable = bool(request.data)
+        response.success = True
+        response.message = 'enabled' if request.data else 'disabled: zero effort'
+        return response
 
     # --- control cycle -----------------------------------------------------------------
     def _on_joints(self, data: bytes) -> None:
@@ -277,13 +288,18 @@ class ControllerNode(Node):
 
     def _on_step(self, stamp_ns: int, inputs: dict, stale: bool = False) -> None:
         q, qd = inputs['joints']['position'], inputs['joints']['velocity']
-        self._apply_pending(q)
+        self.now_ns = stamp_ns
+        self._apply_pending(q, stamp_ns)
         due = [t for t in self.pending_targets if t[0] <= stamp_ns]
         if due:
-            _, self.attractor, joint_target = due[-1]
+            joint_target = due[-1][2]
             if joint_target is not None:
                 self.pd.set_target(joint_target)
             self.pending_targets = [t for t in self.pending_targets if t[0] > stamp_ns]
+        self.attractor, attractor_velocity, override = self.track.at(stamp_ns)
+        if not self.enabled:
+            self._publish_command(stamp_ns, np.zeros(4), q)
+            return
         hold = self.mode != 'pd' and (stale or not self.sensor_tared)
         if self.safe_hold != hold:
             self.safe_hold = hold
@@ -299,8 +315,7 @@ class ControllerNode(Node):
             state = q
         else:
             tau_joint, friction_ff, info = self.admittance.update(
-                q, qd, self.attractor, self.attractor_velocity, inputs['wrench'],
-                self.override)
+                q, qd, self.attractor, attractor_velocity, inputs['wrench'], override)
             self.distance_clamps += info.distance_clamped
             self.wrench_clamps += info.wrench_clamped
             state = self.admittance.theta
@@ -311,17 +326,29 @@ class ControllerNode(Node):
                                    friction_ff=friction_ff)
         if np.any(np.abs(command) >= self.ident.command_limit):
             self.saturated_cycles += 1
+        self._publish_command(stamp_ns, command, state)
+
+    def _publish_command(self, stamp_ns: int, command: np.ndarray, state) -> None:
         self._last_command = self.command_layout.encode(stamp_ns, effort=command)
         self.cmd_pub.publish(self._last_command)
         self.state_pub.publish(self.state_layout.encode(stamp_ns, position=state))
         self.cycles += 1
 
-    def _apply_pending(self, q: np.ndarray) -> None:
+    def _apply_pending(self, q: np.ndarray, stamp_ns: int) -> None:
         """Swap in new gains or a new mode between cycles; a mode switch is bumpless."""
         if self.pd.reference is None:
             self.pd.reset(q)
-        if self.attractor is None:
-            self.attractor = self.model.forward_kinematics(q)   # hold where the robot is
+        if not self.track.ready:
+            self.track.hold(self.model.forward_kinematics(q), stamp_ns)  # hold at the robot
+        if self.pending_enable is not None:
+            self.enabled, self.pending_enable = self.pending_enable, None
+            if self.enabled:          # bumpless: model and attractor restart at the robot
+                self.track.hold(self.model.forward_kinematics(q), stamp_ns)
+                self.track.override = ForceOverride.none()
+                self.admittance.reset(q)
+                self.pd.reset(q)
+            self.get_logger().info('enabled' if self.enabled else
+                                   'disabled: zero effort until enabled')
         if self.pending_gains is not None:
             self.pd.gains, self.pending_gains = self.pending_gains, None
         if self.pending_admittance is not None:
@@ -331,7 +358,7 @@ class ControllerNode(Node):
             if mode == 'pd':
                 self.pd.reset(q)          # holds q unless the attractor is reachable
                 try:
-                    self.pd.set_target(self._ik(self.attractor))
+                    self.pd.set_target(self._ik(self.track.at(stamp_ns)[0]))
                 except RobotModelError:
                     pass
             else:
@@ -352,8 +379,9 @@ class ControllerNode(Node):
                 'saturated_cycles': self.saturated_cycles,
                 'distance_clamps': self.distance_clamps, 'wrench_clamps': self.wrench_clamps,
                 'safe_hold': self.safe_hold, 'stale_sensor_cycles': self.stale_cycles,
-                'force_override': ' '.join('x y z yaw'.split()[i]
-                                           for i in np.flatnonzero(self.override.selection)),
+                'force_override': ' '.join('x y z yaw'.split()[i] for i in
+                                           np.flatnonzero(self.track.override.selection)),
+                'enabled': self.enabled, 'late_commands': self.track.late,
                 'target_reached': self.pd.settled}))
 
 

@@ -47,10 +47,12 @@ class ClosedLoop:
     """A world and an admittance controller stepped in one loop at 1 kHz."""
 
     def __init__(self, *, mode: str, gains: AdmittanceGains, q0, seed: int = 0,
-                 noise: bool = False) -> None:
+                 noise: bool = False, scene=None) -> None:
         urdf = share_file('urdf/adept_one.urdf')
         self.world = AdeptWorld(urdf, load_plant(share_file('config/plant.yaml')))
         self.world.reset(np.asarray(q0, float))
+        # scene(world) adds fixtures before the tare, so that they settle during it.
+        self.scene = scene(self.world) if scene is not None else None
         self.model = RobotModel.from_file(urdf)
         self.ident = IdentifiedParams.load(share_file('config/identified.yaml'))
         self.controller = AdmittanceController(self.model, self.ident, gains, dt_s=1e-3,
@@ -69,13 +71,21 @@ class ClosedLoop:
         """Release the PyBullet client."""
         self.world.close()
 
-    def step(self, p_attr, v_attr=np.zeros(4), override: ForceOverride = None):
-        """One cycle: sense, control, actuate. Returns the StepInfo of the controller."""
+    def step(self, p_attr, v_attr=np.zeros(4), override: ForceOverride = None, *,
+             enabled: bool = True):
+        """One cycle: sense, control, actuate. Returns the StepInfo of the controller.
+
+        enabled False: zero effort this cycle (the controller's model restarts at the robot).
+        """
         state = self.world.arm_state()
         q = state.position
         wrench = wrench_to_base(self.sensor.process(self.world.raw_sensor()),
                                 rotation_z(q[0] + q[1] + q[3] + self.sensor_yaw0))
         self.f_env = wrench[[0, 1, 2, 5]]
+        if not enabled:
+            self.controller.reset(q)
+            self.world.step(np.zeros(4))
+            return None
         tau, friction_ff, info = self.controller.update(
             q, state.velocity, p_attr, v_attr, self.f_env, override or ForceOverride.none())
         self.world.step(actuator_command(tau, self.model.coupling, self.ident,

@@ -114,6 +114,7 @@ class AdeptWorld:
         self.part_link = self.link_index['part']
         self.tcp_link = self.link_index['tcp']
         self._part_dynamics = pb.getDynamicsInfo(self.robot, self.part_link, physicsClientId=c)
+        self._part_friction = self._part_dynamics[1]
         moving_mass = sum(pb.getDynamicsInfo(self.robot, i, physicsClientId=c)[0]
                           for i in self._links_below(self.arm[2]))
         # The counterbalance makes the J3 gravity load the plant's value (thesis: 51 N).
@@ -129,6 +130,8 @@ class AdeptWorld:
             + [rcc.tilt_damping_nm_s_per_rad] * 2
         self.grasped = True
         self.free_part = None
+        # Collision group and mask of the part (a fixture narrows them to what it may touch).
+        self.part_collision = (1, 0xFFFF)
         self._z_friction_prev_n = 0.0
         self._external = None
         self.last_output = np.zeros(4)
@@ -315,6 +318,10 @@ class AdeptWorld:
             mass, collision, visual, basePosition=position, baseOrientation=orientation,
             baseInertialFramePosition=inertial.tolist(), physicsClientId=c)
         pb.resetBaseVelocity(self.free_part, state[6], state[7], physicsClientId=c)
+        pb.setCollisionFilterGroupMask(self.free_part, -1, *self.part_collision,
+                                       physicsClientId=c)
+        pb.changeDynamics(self.free_part, -1, lateralFriction=self._part_friction,
+                          physicsClientId=c)
         # The part's top sits between the fingers: it never collides with the gripper.
         pb.setCollisionFilterPair(self.robot, self.free_part, self.link_index['gripper'], -1, 0,
                                   physicsClientId=c)
@@ -352,10 +359,24 @@ class AdeptWorld:
             self.free_part = None
         pb.changeDynamics(self.robot, self.part_link, mass=self._part_dynamics[0],
                           physicsClientId=c)
-        pb.setCollisionFilterGroupMask(self.robot, self.part_link, 1, 0xFFFF, physicsClientId=c)
+        pb.setCollisionFilterGroupMask(self.robot, self.part_link, *self.part_collision,
+                                       physicsClientId=c)
         self.grasped = True
 
     # --- scene -------------------------------------------------------------------------
+    def set_part_collision(self, group: int, mask: int, *, lateral_friction: float) -> None:
+        """Set what the part collides with (Bullet group and mask bits) and its friction."""
+        self.part_collision = (int(group), int(mask))
+        self._part_friction = float(lateral_friction)
+        c = self.client
+        pb.changeDynamics(self.robot, self.part_link, lateralFriction=self._part_friction,
+                          physicsClientId=c)
+        body, link = (self.robot, self.part_link) if self.grasped else (self.free_part, -1)
+        pb.setCollisionFilterGroupMask(body, link, *self.part_collision, physicsClientId=c)
+        if not self.grasped:
+            pb.changeDynamics(body, -1, lateralFriction=self._part_friction,
+                              physicsClientId=c)
+
     def add_box(self, half_extents_m: tuple, position_m: tuple, *, mass_kg: float = 0.0,
                 lateral_friction: float = 0.5) -> int:
         """Add a box (static when mass is 0), e.g. a rigid plate to press on."""

@@ -121,11 +121,13 @@ def test_force_command_nan_releases_an_axis_and_inf_is_refused(node):
     msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = nan, nan, -20.0
     msg.wrench.torque.z = nan
     node._on_force_command(msg)
-    assert list(node.override.selection) == [False, False, True, False]
-    assert node.override.wrench[2] == -20.0
+    node.track.hold(np.zeros(4), 0)
+    override = node.track.at(0)[2]          # stamp 0: in effect at once
+    assert list(override.selection) == [False, False, True, False]
+    assert override.wrench[2] == -20.0
     msg.wrench.force.z = float('inf')
     node._on_force_command(msg)
-    assert node.rejected == 1 and node.override.wrench[2] == -20.0
+    assert node.rejected == 1 and node.track.at(1)[2].wrench[2] == -20.0
 
 
 @pytest.mark.parametrize('node', [controller], indirect=True)

@@ -1,0 +1,93 @@
+"""One assembly run: an automaton, the figures it gathers, and the result every task reports.
+
+Pure Python (no rclpy): the assembly_supervisor node and the offline runner both use it.
+The result is one JSON-ready dict of the same shape for every assembly: task, seed,
+controller, strategy, success, outcome, reason, total_time_s (sim time), figures.
+"""
+
+import math
+
+import numpy as np
+
+from assembly_supervisor.automaton import Automaton, Command, Sense
+
+
+class AssemblyRun:
+    """Drive an automaton tick by tick and build its result."""
+
+    def __init__(self, automaton: Automaton, *, task: str, seed: int, controller: str,
+                 strategy: str, figures=None) -> None:
+        self.automaton = automaton
+        self.meta = {'task': task, 'seed': int(seed), 'controller': controller,
+                     'strategy': strategy}
+        self.figures_for = figures          # automaton -> dict of task figures
+        self.t0 = None
+        self.t = None
+        self.peak_force = 0.0
+
+    @property
+    def finished(self) -> bool:
+        """Whether the automaton reached an outcome."""
+        return self.automaton.finished
+
+    @property
+    def state(self) -> str:
+        """The active configuration (or the outcome's final state)."""
+        return self.automaton.state_name
+
+    def start(self, sense: Sense) -> None:
+        """Enter the automaton's initial state."""
+        self.t0 = self.t = sense.t
+        self.automaton.start(sense)
+
+    def tick(self, sense: Sense) -> tuple:
+        """One control cycle: (Command, transition records)."""
+        self.t = sense.t
+        force = float(np.linalg.norm(sense.wrench[:3]))
+        if math.isfinite(force):
+            self.peak_force = max(self.peak_force, force)
+        return self.automaton.tick(sense)
+
+    def abort(self, reason: str = 'aborted on request') -> None:
+        """Stop with outcome 'aborted'."""
+        self.automaton.abort(reason)
+
+    def fail(self, reason: str) -> None:
+        """Stop with outcome 'failed' (e.g. the graph broke down mid-run)."""
+        if not self.automaton.finished:
+            self.automaton._finish('failed', reason)
+
+    def result(self) -> dict:
+        """Return the result object (outcome None while running)."""
+        a = self.automaton
+        figures = {'time_per_state_s': {k: round(v, 3) for k, v in a.time_in.items()},
+                   'transitions': len(a.history) - 1,
+                   'peak_force_n': round(self.peak_force, 2)}
+        if self.figures_for is not None:
+            figures.update(self.figures_for(a))
+        return dict(self.meta, success=a.outcome == 'assembled', outcome=a.outcome,
+                    reason=a.reason, final_state=a.state_name,
+                    total_time_s=round((self.t or 0.0) - (self.t0 or 0.0), 3),
+                    figures=figures)
+
+    @staticmethod
+    def hold(sense: Sense) -> Command:
+        """Return the command before a run starts or after it ended: hold at the robot."""
+        return Command(pose=np.array(sense.pose, float))
+
+
+def peg_figures(automaton: Automaton) -> dict:
+    """Peg-in-hole figures: search time per layer, boundary location, false events."""
+    memory = automaton.memory
+    per_layer = {}
+    for name, seconds in automaton.time_in.items():
+        if name.startswith('S') and name[1:].isdigit():
+            per_layer[name[1:]] = round(seconds, 3)
+    boundary = sum(v for k, v in automaton.time_in_leaf.items()
+                   if k.endswith('/boundary_location'))
+    return {'search_time_per_layer_s': per_layer,
+            'boundary_location_s': round(boundary, 3),
+            'false_events_recovered': int(memory.get('false_events', 0)),
+            'holes_aligned_events': int(memory.get('aligned_events', 0)),
+            'found_hole_events': int(memory.get('found_holes', 0)),
+            'layer_reached': memory.get('layer')}
