@@ -10,6 +10,7 @@ EXECUTABLES = {
     'adept_sim': 'adept_sim.sim_node:main',
     'ft_sensor': 'adept_sim.ft_sensor_node:main',
     'nac_controller': 'adept_nac.controller_node:main',
+    'assembly_supervisor': 'assembly_supervisor.supervisor_node:main',
     'bringup': 'assembly_supervisor.bringup:main',
     'demo': 'assembly_supervisor.demo:main',
 }

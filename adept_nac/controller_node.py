@@ -288,6 +288,14 @@ class ControllerNode(Node):
 
     def _on_step(self, stamp_ns: int, inputs: dict, stale: bool = False) -> None:
         q, qd = inputs['joints']['position'], inputs['joints']['velocity']
+        if stamp_ns < self.now_ns:
+            # Sim time went back: adept_sim was reset. Restart at the robot, forget the
+            # commands of the old timeline.
+            self.get_logger().info('sim time went back (simulator reset): holding at the robot')
+            self.track = AttractorTrack()
+            self.pending_targets = []
+            self.admittance.reset(q)
+            self.pd.reset(q)
         self.now_ns = stamp_ns
         self._apply_pending(q, stamp_ns)
         due = [t for t in self.pending_targets if t[0] <= stamp_ns]

@@ -98,6 +98,12 @@ class PegInHoleFixture:
     container: list
     layers: list
 
+    def remove(self, client: int) -> None:
+        """Take every body of the fixture out of the world."""
+        for body in self.container + self.layers:
+            pb.removeBody(body, physicsClientId=client)
+        self.container, self.layers = [], []
+
     def layer_poses(self, client: int) -> list:
         """(x, y, z, yaw) of every layer's centre."""
         poses = []

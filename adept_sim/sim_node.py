@@ -8,6 +8,7 @@ Publishes /clock, /joint_states and /ft_sensor/raw; applies actuator effort comm
 - realtime: paced to the wall clock by a deadline loop, zero-order hold on the last command.
 """
 
+import json
 import math
 import time
 
@@ -19,9 +20,11 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
 from adept_nac.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
@@ -30,10 +33,15 @@ from adept_nac.node_common import (accept, arm_values, describe, diagnostic_stat
                                    run_node, stamp_to_ns)
 from adept_nac.resources import resolve
 from adept_nac.robot_model import JOINT_NAMES
+from adept_sim.fixtures import build_peg_in_hole
 from adept_sim.plant import load_plant
+from adept_sim.tasks import peg_in_hole_task, TaskError
 from adept_sim.world import AdeptWorld, WorldError
 
 CLOCK_MODES = ('lockstep', 'realtime')
+TASKS = ('', 'peg_in_hole')
+TASK_PARAMETERS = ('task', 'task_seed', 'task_layers', 'task_hole_diameters')
+LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
 HOME = [0.0, math.pi / 2, -0.1, 0.0]
 
 
@@ -70,6 +78,15 @@ class SimNode(Node):
         p('plate', Parameter.Type.DOUBLE_ARRAY,
           describe('a rigid plate to press on: [x, y, top z, half x, half y, half thickness] '
                    '(m, base frame); unset: none', read_only=True))
+        p('task', '', describe("fixture: '' (none) or 'peg_in_hole'; applied at start and on "
+                               '/adept_sim/reset'))
+        p('task_seed', 0, describe('seed of the fixture (hole offsets, layer placement)',
+                                   low=0, high=2**31 - 1, integer=True))
+        p('task_layers', 6, describe('peg_in_hole: number of layers', low=1, high=6,
+                                     integer=True))
+        p('task_hole_diameters', Parameter.Type.DOUBLE_ARRAY,
+          describe('peg_in_hole: hole diameters (m), one for all or one per layer, top '
+                   'first; unset: 58 or 74 mm per layer, drawn from task_seed'))
         p('diagnostics_period_s', 1.0, describe('wall period of /diagnostics', read_only=True,
                                                 low=0.05, high=60.0))
         self.clock_mode = self.get_parameter('clock_mode').value
@@ -89,6 +106,10 @@ class SimNode(Node):
                                 gui=self.get_parameter('gui').value)
         self.world.reset(self.initial_q)
         self._add_plate()
+        self.fixture = None
+        self.task = self._task_from({})
+        self.task_pub = self.create_publisher(String, '/scene/task', LATCHED_QOS)
+        self._build_fixture()
         self.dt_ns = int(round(self.get_parameter('dt_s').value * 1e9))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -134,8 +155,46 @@ class SimNode(Node):
         x, y, top, hx, hy, hz = plate
         self.world.add_box((hx, hy, hz), (x, y, top - hz))
 
+    def _task_from(self, overrides: dict):
+        """Return the task the parameters (with overrides) describe, or None."""
+        values = {}
+        for name in TASK_PARAMETERS:
+            if name in overrides:
+                values[name] = overrides[name]
+                continue
+            try:
+                values[name] = self.get_parameter(name).value
+            except ParameterUninitializedException:
+                values[name] = None
+        if values['task'] not in TASKS:
+            raise TaskError(f"task must be one of {TASKS}; got '{values['task']}'")
+        if not values['task']:
+            return None
+        diameters = values['task_hole_diameters']
+        return peg_in_hole_task(int(values['task_seed']), layers=int(values['task_layers']),
+                                hole_diameters=list(diameters) if diameters else None)
+
+    def _build_fixture(self) -> None:
+        """Build the task's fixture anew and publish its description on /scene/task."""
+        if self.fixture is not None:
+            self.fixture.remove(self.world.client)
+            self.fixture = None
+        if self.task is not None:
+            self.fixture = build_peg_in_hole(self.world, self.task)
+            self.get_logger().info(f'fixture {self.task.name}: seed {self.task.seed}, '
+                                   f'{self.task.layers} layers, holes '
+                                   f'{[round(d * 1e3) for d in self.task.hole_diameters]} mm')
+        self.task_pub.publish(String(data=self.task.to_json() if self.task is not None
+                                     else json.dumps({'name': ''})))
+
     # --- parameters --------------------------------------------------------------------
     def _on_set_parameters(self, params) -> object:
+        overrides = {p.name: p.value for p in params if p.name in TASK_PARAMETERS}
+        if overrides:
+            try:
+                self._task_from(overrides)
+            except TaskError as error:
+                return refuse(str(error))
         for param in params:
             if param.name == 'clock_mode' and param.value not in CLOCK_MODES:
                 return refuse(f"clock_mode must be one of {', '.join(CLOCK_MODES)}; "
@@ -266,12 +325,20 @@ class SimNode(Node):
 
     # --- services ----------------------------------------------------------------------
     def _on_reset(self, request, response):
+        try:
+            self.task = self._task_from({})
+        except TaskError as error:             # validated on set: should not happen
+            response.success = False
+            response.message = str(error)
+            return response
         self.world.reset(self.initial_q)
+        self._build_fixture()
         self.held = np.zeros(4)
         self.safe_stop = False
         self.held_steps = 0
         response.success = True
-        response.message = 'world reset to the initial joint positions, sim time 0'
+        response.message = 'world reset to the initial joint positions, sim time 0' + (
+            f', fixture {self.task.name} seed {self.task.seed} rebuilt' if self.task else '')
         self._publish_state()
         return response
 

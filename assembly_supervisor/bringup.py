@@ -20,6 +20,7 @@ NODES = (
     ('adept_sim', 'adept_sim.sim_node'),
     ('ft_sensor', 'adept_sim.ft_sensor_node'),
     ('nac_controller', 'adept_nac.controller_node'),
+    ('assembly_supervisor', 'assembly_supervisor.supervisor_node'),
 )
 STOP_GRACE_S = 5.0
 POLL_S = 0.1
@@ -107,6 +108,7 @@ def run_single_process(files: list) -> int:
     from adept_nac.controller_node import ControllerNode
     from adept_sim.ft_sensor_node import FtSensorNode
     from adept_sim.sim_node import SimNode
+    from assembly_supervisor.supervisor_node import SupervisorNode
 
     rclpy.init(args=ros_args('adept_sim', files)[:-2])
     nodes = []
@@ -115,6 +117,7 @@ def run_single_process(files: list) -> int:
         nodes.append(SimNode())
         nodes.append(FtSensorNode(parameter_overrides=sim_time))
         nodes.append(ControllerNode(parameter_overrides=sim_time))
+        nodes.append(SupervisorNode(parameter_overrides=sim_time))
         executor = EventsExecutor()
         for node in nodes:
             executor.add_node(node)

@@ -1,85 +1,89 @@
-"""demo: bring the graph up, move the robot through Cartesian targets, print the result.
+"""demo: the main job. A full peg-in-hole assembly through the real node graph, with a result.
 
-Until the assembly issues land this is the main job: real processes (bringup), lockstep,
-joint PD to three Cartesian targets of the TCP; prints the reached poses and errors and exits
-non-zero when a target is not reached within tolerance.
+bringup starts adept_sim (with the peg-in-hole fixture), ft_sensor, nac_controller (NAC) and
+assembly_supervisor as separate processes in an isolated ROS domain; the demo calls
+/assembly/start_peg_in_hole, waits for /assembly/result, prints it and exits 0 only when the
+peg is assembled.
 """
 
 import argparse
-import math
+import json
+import os
 import sys
-import time
-
-import numpy as np
+import tempfile
 
 from adept_nac.resources import share_file
 from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, make_client,
-                                       pose_errors, wait_for)
-
-# TCP targets (x, y, z m; yaw rad) spread over the workspace.
-TARGETS = ((0.45, 0.30, 0.20, 0.3), (0.30, -0.50, 0.15, -1.0), (0.60, 0.10, 0.25, 1.5))
-POSITION_TOL_M = 1e-3
-YAW_TOL_RAD = math.radians(0.5)
-SETTLE_SPEED = 1e-3
+                                       start_assembly, wait_result)
+from assembly_supervisor.peg_in_hole import STRATEGIES
 
 
-def reached(client, target) -> bool:
-    """Within tolerance of the target and at rest."""
-    if client.joint_state is None:
-        return False
-    position_error, yaw_error = pose_errors(client.tip_pose(), target)
-    return (position_error < POSITION_TOL_M and yaw_error < YAW_TOL_RAD
-            and float(np.max(np.abs(client.joint_state[1]))) < SETTLE_SPEED)
+def overrides_file(folder: str, *, seed: int, layers: int, strategy: str) -> str:
+    """Write the demo's parameter overrides (task seed and size, strategy) to a file."""
+    path = os.path.join(folder, 'demo_overrides.yaml')
+    with open(path, 'w') as f:
+        f.write('adept_sim:\n  ros__parameters:\n'
+                f'    task_seed: {int(seed)}\n    task_layers: {int(layers)}\n'
+                'assembly_supervisor:\n  ros__parameters:\n'
+                f'    peg_in_hole.strategy: {strategy}\n')
+    return path
 
 
-def run(targets=TARGETS, *, bringup_args=(), timeout_s: float = 60.0, out=sys.stdout) -> list:
-    """Drive the graph through the targets; return rows of (target, reached, errors)."""
-    domain = isolated_domain_id()
-    rows = []
-    with GraphProcess(domain_id=domain, args=list(bringup_args)):
-        client = make_client(domain)
-        try:
-            def ready():
-                return (client.joint_state is not None
-                        and client.attractor_pub.get_subscription_count() > 0)
-            if not wait_for(ready, client, timeout_s):
-                raise RuntimeError('the graph did not come up (no /joint_states or no '
-                                   'subscriber on /nac/attractor)')
-            for target in targets:
-                start = time.monotonic()
-                client.send_attractor(target)
-                ok = wait_for(lambda: reached(client, target), client, timeout_s)
-                pose = client.tip_pose()
-                position_error, yaw_error = pose_errors(pose, target)
-                rows.append({'target': list(target), 'reached': pose.tolist(), 'ok': ok,
-                             'position_error_mm': position_error * 1e3,
-                             'yaw_error_deg': math.degrees(yaw_error),
-                             'sim_time_s': client.stamp_ns * 1e-9,
-                             'wall_s': time.monotonic() - start})
-        finally:
-            client.close()
-    print(f"{'target (x y z m, yaw rad)':<30}{'reached':<36}{'err mm':>8}{'err deg':>9}"
-          f"{'ok':>5}", file=out)
-    for row in rows:
-        print(f"{' '.join(f'{v:.3f}' for v in row['target']):<30}"
-              f"{' '.join(f'{v:.4f}' for v in row['reached']):<36}"
-              f"{row['position_error_mm']:>8.3f}{row['yaw_error_deg']:>9.3f}"
-              f"{'yes' if row['ok'] else 'NO':>5}", file=out)
-    return rows
+def summary(result: dict, out=sys.stdout) -> None:
+    """Print the result as a short table, then as the JSON object."""
+    figures = result.get('figures', {})
+    rows = [('task', f"{result['task']} (seed {result['seed']})"),
+            ('controller / strategy', f"{result['controller']} / {result['strategy']}"),
+            ('outcome', result['outcome'] + (f": {result['reason']}" if result['reason']
+                                             else '')),
+            ('total time (sim)', f"{result['total_time_s']:.1f} s"),
+            ('boundary location', f"{figures.get('boundary_location_s', 0.0):.1f} s"),
+            ('search per layer', ', '.join(f'S{k} {v:.1f} s' for k, v in
+                                           figures.get('search_time_per_layer_s', {}).items())),
+            ('false events recovered', str(figures.get('false_events_recovered'))),
+            ('peak force', f"{figures.get('peak_force_n', 0.0):.0f} N")]
+    for name, value in rows:
+        print(f'{name:<24}{value}', file=out)
+    print(json.dumps(result), file=out)
+
+
+def run(*, seed: int = 0, layers: int = 6, strategy: str = 'thesis',
+        single_process: bool = False, timeout_s: float = 900.0, log_path: str = None) -> dict:
+    """Bring the graph up, run one assembly, return its result (None: none came)."""
+    with tempfile.TemporaryDirectory(prefix='fga_demo_') as folder:
+        args = ['--params-file', str(share_file('config/peg_in_hole.yaml')),
+                '--params-file', overrides_file(folder, seed=seed, layers=layers,
+                                                strategy=strategy)]
+        if single_process:
+            args.append('--single-process')
+        domain = isolated_domain_id()
+        with GraphProcess(domain_id=domain, args=args, log_path=log_path):
+            client = make_client(domain, lockstep_topics=False)
+            try:
+                print(start_assembly(client, '/assembly/start_peg_in_hole', 120.0),
+                      flush=True)
+                return wait_result(client, timeout_s)
+            finally:
+                client.close()
 
 
 def main(argv=None) -> None:
     """Entry point of the demo executable."""
     parser = argparse.ArgumentParser(prog='demo', description=__doc__.splitlines()[0])
     parser.add_argument('--single-process', action='store_true')
+    parser.add_argument('--seed', type=int, default=0, help='task seed (default 0)')
+    parser.add_argument('--layers', type=int, default=6, choices=range(1, 7),
+                        help='number of layers (default 6)')
+    parser.add_argument('--strategy', default='thesis', choices=STRATEGIES)
     args = parser.parse_args(argv)
-    bringup_args = ['--params-file', str(share_file('config/joint_control.yaml'))]
-    if args.single_process:
-        bringup_args.append('--single-process')
-    rows = run(bringup_args=bringup_args)
-    ok = all(row['ok'] for row in rows)
-    print('demo: all targets reached' if ok else 'demo: a target was NOT reached')
-    sys.exit(0 if ok else 1)
+    result = run(seed=args.seed, layers=args.layers, strategy=args.strategy,
+                 single_process=args.single_process)
+    if result is None:
+        print('demo: no result within the time limit')
+        sys.exit(1)
+    summary(result)
+    print('demo: assembled' if result['success'] else f"demo: NOT assembled ({result['outcome']})")
+    sys.exit(0 if result['success'] else 1)
 
 
 if __name__ == '__main__':

@@ -92,12 +92,40 @@ def pose_errors(reached: np.ndarray, target: np.ndarray) -> tuple:
     return position, abs(yaw)
 
 
-def make_client(domain_id: int):
+def make_client(domain_id: int, **kwargs):
     """Create a client node in this process on the graph's domain (rclpy initialised here)."""
     os.environ['ROS_DOMAIN_ID'] = str(domain_id)
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     from assembly_supervisor.graph_client import GraphClient
-    return GraphClient()
+    return GraphClient(**kwargs)
+
+
+def start_assembly(client, service: str, timeout_s: float) -> str:
+    """Call an /assembly/start_* service until the graph is ready; return its message.
+
+    Refusals while the graph comes up (no data yet, sensor not tared) are retried; a refusal
+    that persists past the timeout raises RuntimeError with the supervisor's reason.
+    """
+    deadline = time.monotonic() + timeout_s
+    message = f'{service} not available'
+    while time.monotonic() < deadline:
+        try:
+            response = client.call(service, timeout_s=max(1.0, deadline - time.monotonic()))
+        except TimeoutError as error:
+            message = str(error)
+            continue
+        if response.success:
+            return response.message
+        message = response.message
+        wait_for(lambda: False, client, 0.5)
+    raise RuntimeError(f'the assembly did not start: {message}')
+
+
+def wait_result(client, timeout_s: float):
+    """Spin until /assembly/result carries an outcome; return it (None on timeout)."""
+    def done():
+        return client.result is not None and client.result.get('outcome') is not None
+    return client.result if wait_for(done, client, timeout_s, period_s=0.1) else None
 
 
 def wait_for(predicate, client, timeout_s: float, period_s: float = 0.02) -> bool:

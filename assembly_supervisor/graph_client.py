@@ -1,6 +1,8 @@
 """A small client node for scripts and tests: sends targets, watches state and health."""
 
+import json
 import math
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -8,7 +10,10 @@ import numpy as np
 import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from std_srvs.srv import SetBool, Trigger
 
 from adept_nac.node_common import arm_values, LOCKSTEP_QOS, stamp_to_ns
 from adept_nac.resources import share_file
@@ -18,17 +23,29 @@ from adept_nac.robot_model import RobotModel
 class GraphClient(Node):
     """Publishes /nac/attractor, records /joint_states, keeps the latest /diagnostics."""
 
-    def __init__(self, *, record_joint_states: bool = False) -> None:
+    def __init__(self, *, record_joint_states: bool = False,
+                 lockstep_topics: bool = True) -> None:
         if not rclpy.ok():
             rclpy.init()
         super().__init__('graph_client')
         self.model = RobotModel.from_file(share_file('urdf/adept_one.urdf'))
         self.attractor_pub = self.create_publisher(PoseStamped, '/nac/attractor', 10)
         self.command_pub = self.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS)
+        if lockstep_topics:          # 1 kHz each: a load on the graph, leave out if unused
+            self.create_subscription(JointState, '/joint_states', self._on_joints,
+                                     LOCKSTEP_QOS)
+            self.create_subscription(WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
+                                     LOCKSTEP_QOS)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
-        self.create_subscription(WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
-                                 LOCKSTEP_QOS)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        self.create_subscription(String, '/assembly/result', self._on_result, latched)
+        self.create_subscription(String, '/assembly/state', self._on_state, latched)
+        self.create_subscription(String, '/assembly/events', self._on_event, 100)
+        self.create_subscription(String, '/scene/task', self._on_task, latched)
+        self.result = None
+        self.assembly_state = None
+        self.events = []
+        self.task = None
         self.wrench = None
         self.record = record_joint_states
         self.trajectory = {}
@@ -56,6 +73,40 @@ class GraphClient(Node):
         for status in msg.status:
             self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
             self.diagnostics[status.name]['_message'] = status.message
+
+    def _on_result(self, msg: String) -> None:
+        self.result = json.loads(msg.data)
+
+    def _on_state(self, msg: String) -> None:
+        self.assembly_state = msg.data
+
+    def _on_event(self, msg: String) -> None:
+        self.events.append(json.loads(msg.data))
+
+    def _on_task(self, msg: String) -> None:
+        self.task = json.loads(msg.data)
+
+    def call(self, name: str, request=None, *, timeout_s: float = 10.0):
+        """Call a Trigger (or, with a SetBool request, SetBool) service; return the response.
+
+        Raises TimeoutError when the service is not there or does not answer in time.
+        """
+        kind = SetBool if isinstance(request, SetBool.Request) else Trigger
+        client = self.create_client(kind, name)
+        try:
+            deadline = time.monotonic() + timeout_s
+            while not client.service_is_ready():
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f'service {name} is not available')
+                self.spin_once(0.05)
+            future = client.call_async(request or kind.Request())
+            while not future.done():
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f'service {name} did not answer in {timeout_s:g} s')
+                self.spin_once(0.05)
+            return future.result()
+        finally:
+            self.destroy_client(client)
 
     def spin_once(self, timeout_s: float) -> None:
         """Process pending callbacks."""

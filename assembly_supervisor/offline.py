@@ -16,10 +16,8 @@ from adept_nac.attractor import AttractorTrack
 from adept_sim.fixtures import build_peg_in_hole
 from adept_sim.harness import ClosedLoop
 from adept_sim.tasks import PegInHoleTask
-from assembly_supervisor.assembly import AssemblyRun, peg_figures
 from assembly_supervisor.automaton import Sense
-from assembly_supervisor.peg_in_hole import (peg_in_hole_automaton, PegKnowledge,
-                                             PegParams)
+from assembly_supervisor.peg_in_hole import peg_run, PegParams
 
 HOME = (0.0, math.pi / 2, -0.1, 0.0)
 COMMAND_LEAD_S = 0.005
@@ -41,14 +39,6 @@ def override_of(force: np.ndarray) -> ForceOverride:
     """Return the ForceOverride of a command's force vector (NaN: spring on that axis)."""
     selection = np.isfinite(force)
     return ForceOverride(selection, np.where(selection, force, 0.0))
-
-
-def peg_run(task: PegInHoleTask, params: PegParams, *, controller: str = 'nac') -> AssemblyRun:
-    """Return the AssemblyRun of a peg-in-hole task (what the supervisor node builds too)."""
-    knowledge = PegKnowledge.from_task(task, known_centre=params.strategy == 'improved')
-    return AssemblyRun(peg_in_hole_automaton(knowledge, params), task=task.name,
-                       seed=task.seed, controller=controller, strategy=params.strategy,
-                       figures=peg_figures)
 
 
 def run_offline(task: PegInHoleTask, params: PegParams, *, noise: bool = True,

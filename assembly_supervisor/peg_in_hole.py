@@ -22,6 +22,7 @@ import math
 import numpy as np
 
 from adept_sim.tasks import LAYER_THICKNESS_M
+from assembly_supervisor.assembly import AssemblyRun, peg_figures
 from assembly_supervisor.automaton import Automaton, AutomatonError, State, Transition
 from assembly_supervisor.behaviours import (Approach, BoundaryLocation, GoTo, Move, PathSearch,
                                             RectangularPath, SpiralPath)
@@ -254,3 +255,11 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
     states.append(State('FAILED', outcome='failed'))
     return Automaton('peg_in_hole', states, 'APPROACH', OUTCOMES,
                      timeout_s=p.total_timeout_s)
+
+
+def peg_run(task, params: PegParams, *, controller: str = 'nac') -> AssemblyRun:
+    """Return the AssemblyRun of a PegInHoleTask (what the node and the offline runner use)."""
+    knowledge = PegKnowledge.from_task(task, known_centre=params.strategy == 'improved')
+    return AssemblyRun(peg_in_hole_automaton(knowledge, params), task=task.name,
+                       seed=task.seed, controller=controller, strategy=params.strategy,
+                       figures=peg_figures)

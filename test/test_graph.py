@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from adept_nac.resources import share_file
-from assembly_supervisor import demo
+from assembly_supervisor import cartesian_targets
 from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, make_client,
                                        pose_errors, wait_for)
 
@@ -34,7 +34,7 @@ def client_for():
 
 
 def test_the_robot_reaches_three_cartesian_targets():
-    rows = demo.run(timeout_s=TIMEOUT_S, bringup_args=[
+    rows = cartesian_targets.run(timeout_s=TIMEOUT_S, bringup_args=[
         '--params-file', str(share_file('config/joint_control.yaml'))])
     for row in rows:
         assert row['ok'], row

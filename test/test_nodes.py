@@ -137,3 +137,52 @@ def test_non_finite_joint_state_holds_the_last_valid_one(node):
     node._on_joints(joint_bytes(1_000_000, [0.3, float('nan'), -0.1, 0.2]))
     assert node.rejected == 1
     np.testing.assert_allclose(node.last_joints['position'], q)
+
+
+def supervisor():
+    from assembly_supervisor.supervisor_node import SupervisorNode
+    return SupervisorNode()
+
+
+@pytest.mark.parametrize('node', [supervisor], indirect=True)
+def test_supervisor_refuses_bad_automaton_parameters(node):
+    assert refused(node, 'peg_in_hole.strategy', 'luck') == \
+        "strategy must be one of thesis, improved; got 'luck'"
+    assert refused(node, 'peg_in_hole.search_force_n', -5.0) == \
+        'search_force_n must be a positive number, got -5.0'
+    assert 'contact_force_n must not exceed move_force_n' in \
+        refused(node, 'peg_in_hole.contact_force_n', 50.0)
+    assert node.set_parameters([Parameter('peg_in_hole.strategy',
+                                          value='improved')])[0].successful
+
+
+@pytest.mark.parametrize('node', [supervisor], indirect=True)
+def test_supervisor_refuses_to_start_without_a_ready_graph(node):
+    from std_srvs.srv import Trigger
+    response = node._on_start_peg(Trigger.Request(), Trigger.Response())
+    assert not response.success
+    assert 'adept_sim reports no peg_in_hole fixture' in response.message
+    from std_msgs.msg import String
+    from adept_sim.tasks import peg_in_hole_task
+    node._on_task(String(data=peg_in_hole_task(2, layers=2).to_json()))
+    response = node._on_start_peg(Trigger.Request(), Trigger.Response())
+    assert 'no joint states and wrench of the same step lately' in response.message
+    response = node._on_abort(Trigger.Request(), Trigger.Response())
+    assert not response.success and response.message == 'no assembly is running'
+
+
+@pytest.mark.parametrize('node', [sim], indirect=True)
+def test_sim_refuses_bad_task_variants(node):
+    assert refused(node, 'task', 'jigsaw') == \
+        "task must be one of ('', 'peg_in_hole'); got 'jigsaw'"
+    assert node.set_parameters([Parameter('task', value='peg_in_hole')])[0].successful
+    assert 'does not fit' in refused(node, 'task_hole_diameters', [0.04])
+    assert node.set_parameters([Parameter('task_layers', value=3)])[0].successful
+    response = node._on_reset(*node_reset_args())
+    assert response.success and 'fixture peg_in_hole seed 0 rebuilt' in response.message
+    assert len(node.fixture.layers) == 3
+
+
+def node_reset_args():
+    from std_srvs.srv import Trigger
+    return Trigger.Request(), Trigger.Response()

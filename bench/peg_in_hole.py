@@ -1,0 +1,110 @@
+"""Multi-tier peg-in-hole over seeded trials: thesis strategy against the improved one.
+
+Thesis (5.5.4): ten trials, mean 140 s per assembly, ~60 s of it boundary location, ~20 s to
+find a hole at maximum eccentricity. Targets: thesis strategy 10/10 with mean <= 140 s of
+sim time, improved strategy 10/10 with mean <= 60 s.
+
+Each trial is one six-layer task drawn from its seed (0..N-1), run to its outcome with the
+supervisor's automaton on the closed loop without messaging (assembly_supervisor.offline:
+world, JR3 chain with seeded noise, NAC core, the node's command lead), two trials at a time.
+--graph runs them through the real node graph instead (one at a time, slower).
+Prints a table per trial and a summary, then one JSON line with the figures.
+"""
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import json
+import statistics
+import sys
+
+from adept_sim.tasks import peg_in_hole_task
+from assembly_supervisor.peg_in_hole import PegParams, STRATEGIES
+
+
+def trial(args: tuple) -> dict:
+    """Run one trial (seed, strategy, layers, graph) and return its result."""
+    seed, strategy, layers, graph = args
+    task = peg_in_hole_task(seed, layers=layers)
+    if graph:
+        import time
+        from assembly_supervisor import demo
+        start = time.monotonic()
+        result = demo.run(seed=seed, layers=layers, strategy=strategy) or {
+            'outcome': 'no result', 'success': False, 'total_time_s': float('nan'),
+            'figures': {}}
+        result['wall_time_s'] = round(time.monotonic() - start, 1)
+    else:
+        from assembly_supervisor.offline import run_offline
+        result, _ = run_offline(task, PegParams.create(strategy=strategy))
+    eccentricities = task.eccentricities()
+    worst = max(range(task.layers), key=lambda i: eccentricities[i])
+    per_layer = result.get('figures', {}).get('search_time_per_layer_s', {})
+    result['max_eccentricity_mm'] = round(eccentricities[worst] * 1e3, 1)
+    result['search_at_max_eccentricity_s'] = per_layer.get(str(worst + 1), 0.0)
+    result['holes_mm'] = [round(d * 1e3) for d in task.hole_diameters]
+    return result
+
+
+def summarise(results: list) -> dict:
+    """Successes, mean, sd, max of the sim time; mean boundary location and wall time."""
+    times = [r['total_time_s'] for r in results if r['success']]
+    return {'trials': len(results), 'successes': sum(r['success'] for r in results),
+            'mean_s': round(statistics.mean(times), 1) if times else None,
+            'sd_s': round(statistics.stdev(times), 1) if len(times) > 1 else 0.0,
+            'max_s': round(max(times), 1) if times else None,
+            'boundary_location_mean_s': round(statistics.mean(
+                r['figures'].get('boundary_location_s', 0.0) for r in results), 1),
+            'false_events_recovered': sum(r['figures'].get('false_events_recovered', 0)
+                                          for r in results),
+            'wall_per_trial_s': round(statistics.mean(r['wall_time_s'] for r in results), 1)}
+
+
+def main(argv=None) -> None:
+    """Run the benchmark."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--trials', type=int, default=10)
+    parser.add_argument('--layers', type=int, default=6)
+    parser.add_argument('--strategy', choices=STRATEGIES + ('both',), default='both')
+    parser.add_argument('--graph', action='store_true', help='through the real node graph')
+    parser.add_argument('--workers', type=int, default=2)
+    args = parser.parse_args(argv)
+    strategies = STRATEGIES if args.strategy == 'both' else (args.strategy,)
+    jobs = [(seed, s, args.layers, args.graph) for s in strategies
+            for seed in range(args.trials)]
+    if args.graph or args.workers == 1:
+        results = [trial(job) for job in jobs]
+    else:
+        with ProcessPoolExecutor(max_workers=args.workers) as pool:
+            results = list(pool.map(trial, jobs))
+    print(f"{'strategy':<10}{'seed':>5}  {'holes mm':<26}{'ecc mm':>7}{'outcome':>11}"
+          f"{'sim s':>8}{'BL s':>7}{'ecc s':>7}{'false':>6}{'wall s':>8}")
+    for job, r in zip(jobs, results):
+        f = r.get('figures', {})
+        print(f"{job[1]:<10}{job[0]:>5}  {str(r['holes_mm']):<26}"
+              f"{r['max_eccentricity_mm']:>7.1f}{r['outcome']:>11}{r['total_time_s']:>8.1f}"
+              f"{f.get('boundary_location_s', 0.0):>7.1f}"
+              f"{r['search_at_max_eccentricity_s']:>7.1f}"
+              f"{f.get('false_events_recovered', 0):>6}{r['wall_time_s']:>8.1f}")
+    figures = {'mode': 'graph' if args.graph else 'offline', 'layers': args.layers}
+    targets = {'thesis': 140.0, 'improved': 60.0}
+    print()
+    print(f"{'strategy':<10}{'ok':>7}{'mean s':>8}{'sd s':>7}{'max s':>7}{'BL s':>7}"
+          f"{'target':>14}{'met':>5}")
+    for strategy in strategies:
+        summary = summarise([r for job, r in zip(jobs, results) if job[1] == strategy])
+        summary['met'] = bool(summary['successes'] == summary['trials']
+                              and summary['mean_s'] is not None
+                              and summary['mean_s'] <= targets[strategy])
+        figures[strategy] = summary
+        print(f"{strategy:<10}{summary['successes']:>4}/{summary['trials']:<2}"
+              f"{summary['mean_s'] or float('nan'):>8.1f}{summary['sd_s']:>7.1f}"
+              f"{summary['max_s'] or float('nan'):>7.1f}"
+              f"{summary['boundary_location_mean_s']:>7.1f}"
+              f"{'all, <= ' + str(int(targets[strategy])) + ' s':>14}"
+              f"{'yes' if summary['met'] else 'NO':>5}")
+    print(json.dumps(figures))
+    sys.stdout.flush()
+
+
+if __name__ == '__main__':
+    main()
