@@ -11,6 +11,9 @@ EXECUTABLES = {
     'ft_sensor': 'adept_sim.ft_sensor_node:main',
     'nac_controller': 'adept_nac.controller_node:main',
     'assembly_supervisor': 'assembly_supervisor.supervisor_node:main',
+    'bag_recorder': 'assembly_supervisor.recorder_node:main',
+    'bag_player': 'assembly_supervisor.player_node:main',
+    'bag': 'assembly_supervisor.bag_cli:main',
     'bringup': 'assembly_supervisor.bringup:main',
     'demo': 'assembly_supervisor.demo:main',
 }

@@ -26,6 +26,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
+from visualization_msgs.msg import Marker, MarkerArray
 
 from adept_nac.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
 from adept_nac.node_common import (accept, arm_values, describe, diagnostic_status,
@@ -35,6 +36,7 @@ from adept_nac.resources import resolve
 from adept_nac.robot_model import JOINT_NAMES
 from adept_sim.fixtures import build_peg_in_hole
 from adept_sim.plant import load_plant
+from adept_sim.scene import fixture_shapes, robot_shapes
 from adept_sim.tasks import peg_in_hole_task, TaskError
 from adept_sim.world import AdeptWorld, WorldError
 
@@ -87,6 +89,9 @@ class SimNode(Node):
         p('task_hole_diameters', Parameter.Type.DOUBLE_ARRAY,
           describe('peg_in_hole: hole diameters (m), one for all or one per layer, top '
                    'first; unset: 58 or 74 mm per layer, drawn from task_seed'))
+        p('markers_period_steps', 33, describe('publish /scene/markers every N steps (33: '
+                                               'about 30 Hz of sim time; 0: never)', low=0,
+                                               high=100000, integer=True))
         p('diagnostics_period_s', 1.0, describe('wall period of /diagnostics', read_only=True,
                                                 low=0.05, high=60.0))
         self.clock_mode = self.get_parameter('clock_mode').value
@@ -109,6 +114,8 @@ class SimNode(Node):
         self.fixture = None
         self.task = self._task_from({})
         self.task_pub = self.create_publisher(String, '/scene/task', LATCHED_QOS)
+        self.markers_pub = self.create_publisher(MarkerArray, '/scene/markers', 10)
+        self.markers_period = self.get_parameter('markers_period_steps').value
         self._build_fixture()
         self.dt_ns = int(round(self.get_parameter('dt_s').value * 1e9))
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -208,6 +215,8 @@ class SimNode(Node):
                 self.hold_steps = param.value
             elif param.name == 'clock_period_steps':
                 self.clock_period = param.value
+            elif param.name == 'markers_period_steps':
+                self.markers_period = param.value
         return accept()
 
     # --- commands ----------------------------------------------------------------------
@@ -278,11 +287,34 @@ class SimNode(Node):
         state = self.world.arm_state()
         if self.world.step_count % self.clock_period == 0:
             self.clock_pub.publish(self.clock_layout.encode(stamp))
+        if self.markers_period and self.world.step_count % self.markers_period == 0:
+            self._publish_markers(stamp)
         self.joint_pub.publish(self.joint_layout.encode(
             stamp, position=state.position, velocity=state.velocity,
             effort=self.world.last_output))
         self.raw_pub.publish(self.raw_layout.encode(stamp, wrench=self.world.raw_sensor()))
         self.waiting_since = time.monotonic()
+
+    def _publish_markers(self, stamp_ns: int) -> None:
+        """Robot links and fixture parts as simple shapes, frame base_link (RViz, Foxglove)."""
+        array = MarkerArray()
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        for shape in robot_shapes(self.world) + fixture_shapes(self.world, self.fixture):
+            marker = Marker()
+            marker.header.frame_id = 'base_link'
+            marker.header.stamp.sec, marker.header.stamp.nanosec = sec, nanosec
+            marker.ns, marker.id = shape.ns, shape.id
+            marker.type = Marker.CUBE if shape.kind == 'cube' else Marker.CYLINDER
+            marker.action = Marker.ADD
+            p, q = marker.pose.position, marker.pose.orientation
+            p.x, p.y, p.z = (float(v) for v in shape.position)
+            q.x, q.y, q.z, q.w = (float(v) for v in shape.orientation)
+            marker.scale.x, marker.scale.y, marker.scale.z = (float(v) for v in shape.scale)
+            c = marker.color
+            c.r, c.g, c.b, c.a = (float(v) for v in shape.rgba)
+            marker.frame_locked = False
+            array.markers.append(marker)
+        self.markers_pub.publish(array)
 
     # --- execution ---------------------------------------------------------------------
     def spin(self, executor) -> None:

@@ -67,6 +67,7 @@ class AssemblyRun:
             figures.update(self.figures_for(a))
         return dict(self.meta, success=a.outcome == 'assembled', outcome=a.outcome,
                     reason=a.reason, final_state=a.state_name,
+                    start_time_s=round(self.t0 or 0.0, 6),
                     total_time_s=round((self.t or 0.0) - (self.t0 or 0.0), 3),
                     figures=figures)
 

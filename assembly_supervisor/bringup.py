@@ -22,6 +22,7 @@ NODES = (
     ('nac_controller', 'adept_nac.controller_node'),
     ('assembly_supervisor', 'assembly_supervisor.supervisor_node'),
 )
+RECORDER = ('bag_recorder', 'assembly_supervisor.recorder_node')
 STOP_GRACE_S = 5.0
 POLL_S = 0.1
 
@@ -33,6 +34,8 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help='compose every node in this process (one EventsExecutor)')
     parser.add_argument('--params-file', action='append', default=[], metavar='FILE',
                         help='ROS parameter file given to every node (repeatable)')
+    parser.add_argument('--record', action='store_true',
+                        help='also start bag_recorder (its parameters from the files)')
     parser.add_argument('--no-default-params', action='store_true',
                         help="do not load the package's config/ft_sensor.yaml first")
     return parser.parse_args(argv)
@@ -70,7 +73,7 @@ def stop(children: dict) -> None:
             time.sleep(POLL_S)
 
 
-def run_processes(files: list) -> int:
+def run_processes(files: list, nodes=NODES) -> int:
     """Start one process per node and watch them."""
     children = {}
     stopping = []
@@ -81,7 +84,7 @@ def run_processes(files: list) -> int:
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
     try:
-        for name, module in NODES:
+        for name, module in nodes:
             children[name] = subprocess.Popen([sys.executable, '-m', module]
                                               + ros_args(name, files))
         while not stopping:
@@ -98,7 +101,7 @@ def run_processes(files: list) -> int:
         stop(children)
 
 
-def run_single_process(files: list) -> int:
+def run_single_process(files: list, record: bool = False) -> int:
     """Every node in this process, one EventsExecutor, the simulator's clock loop."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
@@ -118,6 +121,9 @@ def run_single_process(files: list) -> int:
         nodes.append(FtSensorNode(parameter_overrides=sim_time))
         nodes.append(ControllerNode(parameter_overrides=sim_time))
         nodes.append(SupervisorNode(parameter_overrides=sim_time))
+        if record:
+            from assembly_supervisor.recorder_node import RecorderNode
+            nodes.append(RecorderNode(parameter_overrides=sim_time))
         executor = EventsExecutor()
         for node in nodes:
             executor.add_node(node)
@@ -135,7 +141,10 @@ def main(argv=None) -> None:
     """Entry point of the bringup executable."""
     args = parse_args(argv)
     files = params_files(args)
-    code = run_single_process(files) if args.single_process else run_processes(files)
+    if args.single_process:
+        code = run_single_process(files, record=args.record)
+    else:
+        code = run_processes(files, NODES + ((RECORDER,) if args.record else ()))
     sys.exit(code)
 
 

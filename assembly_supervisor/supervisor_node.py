@@ -230,8 +230,9 @@ class SupervisorNode(Node):
             self.gripper = None
             self.runs += 1
             self.run.start(sense)
-            self._publish_records(self.run.automaton.history)
+            # The start result first: a per-assembly recorder opens its file on it.
             self.result_pub.publish(String(data=json.dumps(self.run.result())))
+            self._publish_records(self.run.automaton.history)
         if self.run is None:
             return
         command, records = self.run.tick(sense)

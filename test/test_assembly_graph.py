@@ -1,8 +1,16 @@
-"""End-to-end peg-in-hole: the whole graph as real processes, the supervisor's services."""
+"""End-to-end peg-in-hole: the whole graph as real processes, the supervisor's services.
+
+The run is recorded (bag_recorder, one file per assembly) and the bag is then read back:
+info, plots, a render, and the supervisor's automaton re-driven from it.
+"""
+
+import json
 
 import pytest
 
 from adept_nac.resources import share_file
+from assembly_supervisor import bag_cli
+from assembly_supervisor.bag import bag_info
 from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, make_client,
                                        start_assembly, wait_for, wait_result)
 
@@ -16,10 +24,14 @@ def graph(tmp_path):
   ros__parameters:
     task_seed: {SEED}
     task_layers: 2
+bag_recorder:
+  ros__parameters:
+    output: {tmp_path / 'bags'}
+    per_assembly: true
 """)
     domain = isolated_domain_id()
     with GraphProcess(domain_id=domain, log_path=str(tmp_path / 'graph.log'), args=[
-            '--params-file', str(share_file('config/peg_in_hole.yaml')),
+            '--record', '--params-file', str(share_file('config/peg_in_hole.yaml')),
             '--params-file', str(params)]):
         client = make_client(domain, lockstep_topics=False)
         try:
@@ -28,7 +40,7 @@ def graph(tmp_path):
             client.close()
 
 
-def test_two_layer_peg_in_hole_assembles_through_the_graph(graph):
+def test_two_layer_peg_in_hole_assembles_through_the_graph(graph, tmp_path):
     client = graph
     message = start_assembly(client, '/assembly/start_peg_in_hole', 120.0)
     assert f'seed {SEED}, 2 layers, strategy thesis' in message
@@ -64,3 +76,33 @@ def test_two_layer_peg_in_hole_assembles_through_the_graph(graph):
     assert client.result['outcome'] == 'aborted' and not client.result['success']
     assert 'aborted on request' in client.result['reason']
     assert not client.call('/assembly/abort').success
+    # One bag per assembly, named after task and seed, closed with the result as metadata.
+    wait_for(lambda: len(list((tmp_path / 'bags').glob('*.mcap'))) == 2, client, 10.0)
+    bags = sorted((tmp_path / 'bags').glob(f'peg_in_hole_seed{SEED}_*.mcap'))
+    assert len(bags) == 2
+    outcomes = {bag_info(b)['metadata']['assembly_result']['outcome']: b for b in bags}
+    assert set(outcomes) == {'assembled', 'aborted'}
+    assembled = outcomes['assembled']
+    info = bag_info(assembled)
+    assert json.loads(info['metadata']['assembly_result']['figures'])['search_time_per_layer_s']
+    for topic in ('/joint_states', '/ft_sensor/wrench', '/assembly/events', '/scene/markers',
+                  '/scene/task', '/assembly/result', '/nac/attractor'):
+        assert info['topics'][topic]['count'] > 0, topic
+    # Re-driving the automaton from the recorded sensed data gives the recorded states.
+    report = bag_cli.redrive(bag_cli.load_run(assembled))
+    assert report['match'], report
+    assert report['outcome'] == 'assembled' and len(report['recorded']) > 5
+    # A strategy change shows up as a different sequence.
+    changed = bag_cli.redrive(bag_cli.load_run(assembled), {'strategy': 'improved'})
+    assert not changed['match']
+    plots = tmp_path / 'plots'
+    with pytest.raises(SystemExit) as done:
+        bag_cli.main(['plot', str(assembled), '--out', str(plots),
+                      '--series', '/nac/state:position[2]'])
+    assert done.value.code == 0
+    assert len(list(plots.glob('*.png'))) == 3
+    gif = tmp_path / 'run.gif'
+    with pytest.raises(SystemExit) as done:
+        bag_cli.main(['render', str(assembled), '--out', str(gif), '--max-frames', '4',
+                      '--width', '64', '--height', '48'])
+    assert done.value.code == 0 and gif.stat().st_size > 1000

@@ -1,0 +1,262 @@
+"""bag_player: replay a rosbag2-layout MCAP file by log_time.
+
+Rate, loop, start offset, duration, topic filter and remapping; /clock from bag time (scaled
+by the rate, frozen while paused; the recorded /clock is then not replayed); each topic with
+the QoS it was recorded with (latched topics transient local). Services ~/pause, ~/resume,
+~/play_next. Messages are published as the recorded CDR bytes (no deserialization), paced by
+a deadline loop; the MCAP reader decompresses the small chunks as playback reaches them.
+A bag that cannot be read stops the player with the reason (for a truncated file: use
+`bag recover`).
+"""
+
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import numpy as np
+import rclpy
+from rclpy.exceptions import ParameterUninitializedException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from std_srvs.srv import Trigger
+
+from adept_nac.node_common import describe, diagnostic_status, publish_diagnostics
+from assembly_supervisor.bag import bag_info, BagError, parse_qos_metadata, read_messages
+from assembly_supervisor.recorder_node import message_class
+
+NS = 1_000_000_000
+
+
+def parse_remaps(entries: list) -> dict:
+    """Return {from: to} of 'from:=to' entries; ValueError on a malformed one."""
+    remaps = {}
+    for entry in entries:
+        source, sep, target = entry.partition(':=')
+        if not sep or not source.startswith('/') or not target.startswith('/'):
+            raise ValueError(f"remap '{entry}' is not '/from:=/to'")
+        remaps[source] = target
+    return remaps
+
+
+def qos_of(profiles: list) -> QoSProfile:
+    """Return the QoS to replay with, from the recorded offered profiles."""
+    if not profiles:
+        return QoSProfile(depth=100)
+    p = profiles[0]
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=max(10, int(p.get('depth', 10))),
+        reliability=ReliabilityPolicy.BEST_EFFORT if p.get('reliability') == 'best_effort'
+        else ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if p.get('durability') == 'transient_local'
+        else DurabilityPolicy.VOLATILE)
+
+
+class PlayerNode(Node):
+    """Publishes a bag's messages on their recorded schedule."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('bag_player', **kwargs)
+        p = self.declare_parameter
+        p('bag', Parameter.Type.STRING, describe('the MCAP file to play', read_only=True))
+        p('rate', 1.0, describe('playback speed factor', read_only=True, low=0.01, high=100.0))
+        p('loop', False, describe('start again at the end', read_only=True))
+        p('start_offset_s', 0.0, describe('skip this much bag time at the start',
+                                          read_only=True, low=0.0, high=1e9))
+        p('duration_s', 0.0, describe('play this much bag time (0: to the end)',
+                                      read_only=True, low=0.0, high=1e9))
+        p('topics', Parameter.Type.STRING_ARRAY, describe('topics to play; unset: all',
+                                                          read_only=True))
+        p('remap', Parameter.Type.STRING_ARRAY, describe("'/from:=/to' entries",
+                                                         read_only=True))
+        p('clock', True, describe('publish /clock from bag time', read_only=True))
+        p('clock_period_s', 0.01, describe('bag-time period of /clock', read_only=True,
+                                           low=0.0001, high=1.0))
+        p('start_paused', False, describe('wait for ~/resume or ~/play_next', read_only=True))
+        p('delay_s', 0.5, describe('wall time to wait before playing (discovery)',
+                                   read_only=True, low=0.0, high=60.0))
+        try:
+            self.path = self.get_parameter('bag').value
+        except ParameterUninitializedException:
+            raise BagError('bag_player needs the bag parameter: -p bag:=FILE.mcap') from None
+        self.info = bag_info(self.path)              # BagError on an unreadable file
+        self.rate = self.get_parameter('rate').value
+        self.loop = self.get_parameter('loop').value
+        self.clock_on = self.get_parameter('clock').value
+        self.clock_period_ns = int(self.get_parameter('clock_period_s').value * NS)
+        self.remaps = parse_remaps(self._array('remap'))
+        wanted = set(self._array('topics'))
+        unknown = sorted(wanted - set(self.info['topics']))
+        if unknown:
+            raise BagError(f"topics not in {self.path}: {', '.join(unknown)}")
+        self.topics = [t for t in self.info['topics'] if not wanted or t in wanted]
+        if self.clock_on and '/clock' in self.topics:
+            self.topics.remove('/clock')             # the player's own /clock replaces it
+        self.start_ns = self.info['start_ns'] + int(
+            self.get_parameter('start_offset_s').value * NS)
+        duration = self.get_parameter('duration_s').value
+        # The reader's end is exclusive: +1 ns keeps a message at exactly offset + duration.
+        self.end_ns = self.start_ns + int(duration * NS) + 1 if duration > 0 else None
+        self.publishers_ = {}
+        qos_by_topic = self._recorded_qos()
+        for topic in self.topics:
+            cls = message_class(self.info['topics'][topic]['type'])
+            self.publishers_[topic] = self.create_publisher(
+                cls, self.remaps.get(topic, topic), qos_of(qos_by_topic.get(topic, [])))
+        self.clock_pub = self.create_publisher(Clock, '/clock', 10) if self.clock_on else None
+        self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.paused = self.get_parameter('start_paused').value
+        self.step_requested = False
+        for name, callback in (('pause', self._on_pause), ('resume', self._on_resume),
+                               ('play_next', self._on_play_next)):
+            self.create_service(Trigger, f'~/{name}', callback)
+        self.create_timer(1.0, self._publish_diagnostics)
+        self.published = 0
+        self.lateness_ms = []
+        self.bag_now_ns = self.start_ns
+        self.done = False
+
+    def _array(self, name: str) -> list:
+        try:
+            return list(self.get_parameter(name).value or [])
+        except ParameterUninitializedException:
+            return []
+
+    def _recorded_qos(self) -> dict:
+        from mcap.reader import make_reader
+        with open(self.path, 'rb') as f:
+            summary = make_reader(f).get_summary()
+        return {c.topic: parse_qos_metadata(c.metadata.get('offered_qos_profiles', ''))
+                for c in summary.channels.values()}
+
+    # --- services ----------------------------------------------------------------------
+    def _on_pause(self, request, response):
+        response.success, response.message = not self.paused, 'paused' if not self.paused \
+            else 'already paused'
+        self.paused = True
+        return response
+
+    def _on_resume(self, request, response):
+        response.success, response.message = self.paused, 'resumed' if self.paused \
+            else 'not paused'
+        self.paused = False
+        return response
+
+    def _on_play_next(self, request, response):
+        response.success = self.paused and not self.done
+        response.message = 'publishing the next message' if response.success else \
+            'play_next needs a paused player with messages left'
+        self.step_requested = response.success
+        return response
+
+    # --- playback ------------------------------------------------------------------------
+    def _publish_clock(self, bag_ns: int) -> None:
+        if self.clock_pub is not None:
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(int(bag_ns), NS)
+            self.clock_pub.publish(msg)
+
+    def play(self, executor) -> None:
+        """Play (and loop) until done or shutdown; services are served meanwhile."""
+        wait_until = time.monotonic() + self.get_parameter('delay_s').value
+        while rclpy.ok() and time.monotonic() < wait_until:
+            executor.spin_once(timeout_sec=0.01)
+        while rclpy.ok():
+            self._play_once(executor)
+            if not self.loop or not rclpy.ok():
+                break
+        self.done = True
+        self.get_logger().info(self.summary())
+
+    def _play_once(self, executor) -> None:
+        messages = read_messages(self.path, topics=self.topics, start_ns=self.start_ns,
+                                 end_ns=self.end_ns)
+        wall0 = time.monotonic()
+        bag0 = self.start_ns
+        next_clock = bag0
+        for message in messages:
+            target = wall0 + (message.log_time_ns - bag0) / NS / self.rate
+            while rclpy.ok():
+                if self.paused:
+                    if self.step_requested:
+                        self.step_requested = False
+                        wall0 = time.monotonic() - (message.log_time_ns - bag0) / NS / self.rate
+                        target = time.monotonic()
+                        break
+                    paused_at = time.monotonic()
+                    executor.spin_once(timeout_sec=0.05)
+                    wall0 += time.monotonic() - paused_at   # the schedule waits too
+                    self._publish_clock(self.bag_now_ns)      # frozen
+                    continue
+                remaining = target - time.monotonic()
+                if remaining <= 0.0:
+                    break
+                if self.clock_on and next_clock < message.log_time_ns:
+                    clock_wall = wall0 + (next_clock - bag0) / NS / self.rate
+                    if clock_wall <= time.monotonic():
+                        self._publish_clock(next_clock)
+                        next_clock += self.clock_period_ns
+                        continue
+                    remaining = min(remaining, clock_wall - time.monotonic())
+                executor.spin_once(timeout_sec=max(0.0, min(remaining, 0.002)))
+            if not rclpy.ok():
+                return
+            while self.clock_on and next_clock <= message.log_time_ns:
+                self._publish_clock(next_clock)
+                next_clock += self.clock_period_ns
+            self.publishers_[message.topic].publish(message.data)
+            self.lateness_ms.append((time.monotonic() - target) * 1e3)
+            self.published += 1
+            self.bag_now_ns = message.log_time_ns
+            executor.spin_once(timeout_sec=0.0)
+
+    def lateness(self) -> dict:
+        """Return publishing lateness against the schedule (ms): median, p99, max."""
+        if not self.lateness_ms:
+            return {'median_ms': 0.0, 'p99_ms': 0.0, 'max_ms': 0.0}
+        values = np.array(self.lateness_ms)
+        return {'median_ms': round(float(np.median(values)), 3),
+                'p99_ms': round(float(np.percentile(values, 99)), 3),
+                'max_ms': round(float(values.max()), 3)}
+
+    def summary(self) -> str:
+        """Return one line on what was played."""
+        late = self.lateness()
+        return (f'played {self.published} messages of {self.path} at rate {self.rate:g}; '
+                f"lateness median {late['median_ms']} ms, p99 {late['p99_ms']} ms, "
+                f"max {late['max_ms']} ms")
+
+    def _publish_diagnostics(self) -> None:
+        values = dict(self.lateness(), published=self.published, paused=self.paused,
+                      bag=self.path, bag_time_s=round(self.bag_now_ns / NS, 3))
+        publish_diagnostics(self, self.diag_pub, diagnostic_status(
+            self, level=DiagnosticStatus.OK, message='paused' if self.paused else 'playing',
+            values=values))
+
+
+def main(args=None) -> None:
+    """Entry point of the bag_player executable."""
+    from rclpy.experimental import EventsExecutor
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = PlayerNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        node.play(executor)
+    except (BagError, ValueError) as error:
+        print(f'bag_player: {error}', file=sys.stderr, flush=True)
+        code = 1
+    except KeyboardInterrupt:
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    sys.exit(code)
+
+
+if __name__ == '__main__':
+    main()

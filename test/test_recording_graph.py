@@ -1,0 +1,104 @@
+"""Recording the real graph, replaying it, re-recording the replay; signals and recovery."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from assembly_supervisor.bag import bag_info, BagError, read_messages, recover
+from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, isolated_env,
+                                       make_client, wait_for)
+
+TOPICS = '/(joint_states|ft_sensor/wrench|nac/state|scene/markers|assembly/state)'
+
+
+def recorder_command(folder, name, *, sim_time: bool) -> list:
+    return [sys.executable, '-m', 'assembly_supervisor.recorder_node', '--ros-args',
+            '-p', f'output:={folder}', '-p', f'name:={name}', '-p', f'regex:={TOPICS}',
+            '-p', 'discovery_period_s:=0.2', '-p', f'use_sim_time:={str(sim_time).lower()}']
+
+
+def by_topic(path) -> dict:
+    topics = {}
+    for message in read_messages(path):
+        topics.setdefault(message.topic, []).append(message.data)
+    return topics
+
+
+def only_bag(folder):
+    bags = sorted(folder.glob('*.mcap'))
+    assert len(bags) == 1, bags
+    return bags[0]
+
+
+def test_record_replay_rerecord_gives_the_same_messages(tmp_path):
+    first = tmp_path / 'first'
+    params = tmp_path / 'recorder.yaml'
+    params.write_text(f"""bag_recorder:
+  ros__parameters:
+    output: {first}
+    regex: '{TOPICS}'
+    discovery_period_s: 0.2
+""")
+    domain = isolated_domain_id()
+    with GraphProcess(domain_id=domain, args=['--record', '--params-file', str(params)],
+                      log_path=str(tmp_path / 'graph.log')):
+        client = make_client(domain, lockstep_topics=False)
+        try:
+            def step():
+                return int(client.diagnostics.get('/adept_sim', {}).get('step', 0))
+            assert wait_for(lambda: step() > 2500, client, 90.0), 'the graph did not run'
+        finally:
+            client.close()
+    # bringup stopped with SIGINT: the recorder finished its file.
+    original = only_bag(first)
+    info = bag_info(original)
+    assert info['topics']['/joint_states']['count'] > 1500
+    assert info['topics']['/assembly/state']['durability'] == 'transient_local'
+    assert info['topics']['/scene/markers']['rate_hz'] == pytest.approx(30.3, rel=0.15)
+    # Sim-time log times: 1 kHz joint states 1 ms of sim time apart, on average.
+    times = [m.log_time_ns for m in read_messages(original, topics=['/joint_states'])]
+    assert (times[-1] - times[0]) / (len(times) - 1) == pytest.approx(1e6, rel=0.05)
+
+    second, killed = tmp_path / 'second', tmp_path / 'killed'
+    domain = isolated_domain_id()
+    env = isolated_env(domain)
+    logs = [open(tmp_path / f'{n}.log', 'w') for n in ('b', 'c', 'player')]
+    recorders = [subprocess.Popen(recorder_command(second, 'replay', sim_time=False),
+                                  env=env, stdout=logs[0], stderr=subprocess.STDOUT),
+                 subprocess.Popen(recorder_command(killed, 'killed', sim_time=False),
+                                  env=env, stdout=logs[1], stderr=subprocess.STDOUT)]
+    player = subprocess.Popen([sys.executable, '-m', 'assembly_supervisor.player_node',
+                               '--ros-args', '-p', f'bag:={original}', '-p', 'delay_s:=3.0',
+                               '-p', 'clock:=false'], env=env, stdout=logs[2],
+                              stderr=subprocess.STDOUT)
+    try:
+        assert player.wait(timeout=120) == 0
+        time.sleep(1.0)                              # the last messages reach the recorders
+        recorders[0].send_signal(signal.SIGTERM)
+        assert recorders[0].wait(timeout=30) == 0
+        recorders[1].send_signal(signal.SIGKILL)
+        recorders[1].wait(timeout=30)
+    finally:
+        for process in recorders + [player]:
+            if process.poll() is None:
+                process.kill()
+                process.wait()
+        for log in logs:
+            log.close()
+    replayed = by_topic(only_bag(second))           # SIGTERM: a complete file
+    recorded = by_topic(original)
+    assert set(replayed) == set(recorded)
+    for topic, messages in recorded.items():
+        assert replayed[topic] == messages, topic
+    # SIGKILL: the file is refused, its complete chunks recovered, in order.
+    cut = only_bag(killed)
+    with pytest.raises(BagError, match='bag recover'):
+        list(read_messages(cut))
+    result = recover(cut, tmp_path / 'recovered.mcap')
+    joints = by_topic(tmp_path / 'recovered.mcap').get('/joint_states', [])
+    assert 0 < result['messages'] and joints == recorded['/joint_states'][:len(joints)]
+    assert os.path.getsize(tmp_path / 'recovered.mcap') > 0
