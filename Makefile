@@ -36,6 +36,8 @@ test: install
 bench: install
 	$(BIN)/python bench/lockstep.py
 	$(BIN)/python bench/nac_claims.py
+	$(BIN)/python bench/peg_in_hole.py
+	$(BIN)/python bench/recorder.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

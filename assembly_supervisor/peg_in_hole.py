@@ -5,7 +5,8 @@ layer before M1) and FAILED. One Search and one Move behaviour serve every layer
 thesis' SEARCH(layer) and MOVE(layer); the memory holds `layer`, `z0`, the search variables
 and the boundaries. Events:
 - "found hole" (S_i, search initialization or search, press established): Fz drops below
-  found_hole_force_n -> z0 = Z, layer++, M_(i+1).
+  found_hole_force_n -> z0 = Z, layer++, M_(i+1); also when Z falls drop_detect_m below
+  the surface S_i started on (then z0 = that surface).
 - "contacted layer" (M_i): Fz above contact_force_n -> if z0 - Z > genuine_descent_m the
   last "found hole" was genuine: reset the search, S_i (ACCEPT after the last layer); else it
   was false: layer--, back to S_(i-1), the search continuing where it stopped.
@@ -41,6 +42,8 @@ class PegParams:
     found_hole_force_n: float = 5.0       # "found hole": Fz below this ...
     found_hole_time_s: float = 0.010      # ... for this long (a bounce is shorter)
     press_established_n: float = 15.0     # the search press counts once Fz reached this
+    drop_detect_m: float = 0.003          # "found hole" also when Z falls this far below
+                                          # the surface the search started on
     contact_force_n: float = 24.0         # "contacted layer": Fz above this
     layer_thickness_m: float = LAYER_THICKNESS_M
     genuine_descent_m: float = 0.006      # thesis code: z0 - Z > 6 mm
@@ -153,11 +156,16 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
                                      knowledge.layer1_top_z + p.approach_clearance_m, 0.0),
                         speed_m_s=p.approach_speed_m_s)
 
+    def dropped(ctx):
+        return ctx.z < ctx.memory['surface_z'] - p.drop_detect_m
+
     def found_hole(ctx):
-        return ctx.behaviour.lost_contact_for(ctx) >= p.found_hole_time_s
+        # The force drop of the thesis, or (position validation) a fall below the surface:
+        # a peg that drops before its press is established shows no force transition.
+        return ctx.behaviour.lost_contact_for(ctx) >= p.found_hole_time_s or dropped(ctx)
 
     def on_found_hole(ctx):
-        ctx.memory['z0'] = ctx.z
+        ctx.memory['z0'] = ctx.memory['surface_z'] if dropped(ctx) else ctx.z
         ctx.memory['layer'] += 1
         ctx.memory['found_holes'] = ctx.memory.get('found_holes', 0) + 1
 
@@ -250,7 +258,8 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
                 and knowledge.centre is None
             return 'boundary_location' if needs_boundary else 'search_initialization'
         states.append(State(f'S{i}', substates=substates, initial=initial,
-                            timeout_s=p.search_timeout_s))
+                            timeout_s=p.search_timeout_s,
+                            on_enter=lambda ctx: ctx.memory.update(surface_z=ctx.z)))
     states.append(State('ACCEPT', outcome='assembled'))
     states.append(State('FAILED', outcome='failed'))
     return Automaton('peg_in_hole', states, 'APPROACH', OUTCOMES,

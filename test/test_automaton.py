@@ -286,3 +286,20 @@ def test_improved_strategy_skips_boundary_location():
     assert run.result()['outcome'] == 'assembled'
     assert not any('boundary_location' in r.target for r in records)
     assert run.result()['figures']['boundary_location_s'] == 0.0
+
+
+def test_a_drop_before_the_press_is_established_is_a_found_hole():
+    # Boundary location ends in the corner (-wall, -wall), right over layer 2's hole: the
+    # search initialization's press starts there, the peg falls before Fz ever reaches the
+    # established level, so there is no force transition; the fall itself reveals the hole.
+    peg = KinematicPeg([(0.0, 0.0), (-0.02, -0.02)])
+    run, records = drive(peg, PegParams.create(**FAST))
+    found = next(r for r in records if r.event == 'found hole' and r.source.startswith('S2'))
+    assert found.source == 'S2/search_initialization'
+    assert found.values['fz'] == 0.0 and found.values['z'] < peg.tops[1] - 0.003
+    contact = next(r for r in records if r.source == 'M3' and r.event == 'contacted layer')
+    # z0 is the surface the search started on, so the descent check sees one layer.
+    assert contact.target == 'ACCEPT'
+    assert contact.values['z0'] == pytest.approx(peg.tops[1], abs=1e-6)
+    assert run.result()['outcome'] == 'assembled'
+    assert run.result()['figures']['false_events_recovered'] == 0
