@@ -42,8 +42,8 @@ class PegParams:
     found_hole_force_n: float = 5.0       # "found hole": Fz below this ...
     found_hole_time_s: float = 0.010      # ... for this long (a bounce is shorter)
     press_established_n: float = 15.0     # the search press counts once Fz reached this
-    drop_detect_m: float = 0.003          # "found hole" also when Z falls this far below
-                                          # the surface the search started on
+    # "found hole" also when Z falls this far below the surface the search started on.
+    drop_detect_m: float = 0.003
     contact_force_n: float = 24.0         # "contacted layer": Fz above this
     layer_thickness_m: float = LAYER_THICKNESS_M
     genuine_descent_m: float = 0.006      # thesis code: z0 - Z > 6 mm
