@@ -12,6 +12,7 @@ metadata. SIGINT/SIGTERM finish the file.
 
 import importlib
 import json
+import os
 import re
 import time
 
@@ -303,7 +304,13 @@ class RecorderNode(Node):
     # --- files ---------------------------------------------------------------------------
     def _open(self, name: str, split: bool = False) -> None:
         if not split:
-            self.base_name = f"{name}_{time.strftime('%Y%m%d-%H%M%S')}"
+            stamp = time.time()
+            base = f"{name}_{time.strftime('%Y%m%d-%H%M%S', time.localtime(stamp))}" \
+                f'.{int(stamp * 1000) % 1000:03d}'
+            self.base_name, n = base, 1
+            while os.path.exists(f'{self.output}/{self.base_name}.mcap'):
+                n += 1
+                self.base_name = f'{base}-{n}'
             self.split_index = 0
         suffix = f'_{self.split_index}' if self.split_index else ''
         path = f'{self.output}/{self.base_name}{suffix}.mcap'

@@ -1,0 +1,123 @@
+"""bag_recorder in this process: topic selection, splitting, pause and resume, services."""
+
+import os
+import time
+
+import pytest
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from std_srvs.srv import Trigger
+
+from assembly_supervisor import bag_cli
+from assembly_supervisor.bag import bag_info, read_messages
+from assembly_supervisor.graph import isolated_domain_id
+
+
+@pytest.fixture(scope='module')
+def ros():
+    os.environ['ROS_DOMAIN_ID'] = str(isolated_domain_id())
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()
+
+
+def spin_until(executor, predicate, timeout_s=10.0):
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.01)
+        if predicate():
+            return True
+    return False
+
+
+def call(executor, node, name):
+    client = node.create_client(Trigger, name)
+    assert spin_until(executor, client.service_is_ready)
+    future = client.call_async(Trigger.Request())
+    assert spin_until(executor, future.done)
+    return future.result()
+
+
+def test_selection_split_pause_and_services(ros, tmp_path):
+    from assembly_supervisor.recorder_node import RecorderNode
+    recorder = RecorderNode(parameter_overrides=[
+        Parameter('output', value=str(tmp_path)), Parameter('name', value='sel'),
+        Parameter('regex', value='/fast.*'), Parameter('exclude', value=['/fast_excluded']),
+        Parameter('split_size_mb', value=0.05), Parameter('discovery_period_s', value=0.1)])
+    source = Node('source')
+    fast = source.create_publisher(JointState, '/fast_a', 100)
+    excluded = source.create_publisher(JointState, '/fast_excluded', 100)
+    other = source.create_publisher(String, '/slow', 10)
+    executor = EventsExecutor()
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        assert spin_until(executor, lambda: '/fast_a' in recorder.subscribed
+                          and fast.get_subscription_count() > 0)
+        assert '/fast_excluded' not in recorder.subscribed
+        assert '/slow' not in recorder.subscribed
+
+        def burst(first, count):
+            for k in range(first, first + count):
+                fast.publish(JointState(name=['j'], position=[float(k)] * 20))
+                excluded.publish(JointState(name=['x']))
+                other.publish(String(data='x'))
+                executor.spin_once(timeout_sec=0.0)
+            spin_until(executor, lambda: recorder.received['/fast_a'] >= first + count, 5.0)
+        burst(0, 300)
+        assert call(executor, source, '/bag_recorder/pause').success
+        burst(300, 100)                               # dropped: paused
+        assert call(executor, source, '/bag_recorder/resume').success
+        burst(400, 300)
+        assert call(executor, source, '/bag_recorder/stop').success
+        assert not call(executor, source, '/bag_recorder/stop').success
+        assert call(executor, source, '/bag_recorder/start').success
+        burst(700, 10)
+    finally:
+        executor.shutdown()
+        files = [tmp_path / os.path.basename(f) for f in recorder.files]   # in order
+        recorder.destroy_node()                       # finishes the open file
+        source.destroy_node()
+    assert sorted(files) == sorted(tmp_path.glob('sel_*.mcap'))
+    assert len(files) >= 3                             # split by size, then a new start
+    values = []
+    for path in files:
+        info = bag_info(path)
+        assert set(info['topics']) == {'/fast_a'}
+        values += [m.data for m in read_messages(path)]
+    from rclpy.serialization import deserialize_message
+    positions = [deserialize_message(v, JointState).position[0] for v in values]
+    assert positions == [float(k) for k in list(range(300)) + list(range(400, 710))]
+    TestInfo.path = files[0]
+
+
+class TestInfo:
+    path = None
+
+    def test_bag_info_prints_the_summary(self, capsys):
+        assert self.path is not None, 'runs after the recording test'
+        with pytest.raises(SystemExit) as done:
+            bag_cli.main(['info', str(self.path)])
+        assert done.value.code == 0
+        out = capsys.readouterr().out
+        assert '/fast_a' in out and 'sensor_msgs/msg/JointState' in out
+        assert 'reliable/volatile' in out
+
+
+def test_bad_selection_is_refused(ros, tmp_path):
+    from assembly_supervisor.recorder_node import RecorderNode
+    recorder = RecorderNode(parameter_overrides=[Parameter('output', value=str(tmp_path)),
+                                                 Parameter('autostart', value=False)])
+    try:
+        result = recorder.set_parameters([Parameter('regex', value='([')])[0]
+        assert not result.successful and result.reason.startswith('regex: bad regex')
+        result = recorder.set_parameters([Parameter('split_size_mb', value=-1.0)])[0]
+        assert not result.successful
+    finally:
+        recorder.destroy_node()
+    assert not list(tmp_path.glob('*.mcap'))          # autostart false: no file
