@@ -103,7 +103,7 @@ class GoTo(Pressing):
             direction = delta / length
             xy = self.start_xy + direction * travelled
             velocity[:2] = direction * self.speed
-        return Command(pose=np.array([xy[0], xy[1], ctx.z, self.hold[3]]), velocity=velocity,
+        return Command(pose=np.array([xy[0], xy[1], self.hold[2], self.hold[3]]), velocity=velocity,
                        force=press(self.force_n))
 
 
@@ -241,8 +241,8 @@ class PathSearch(Pressing):
         velocity = np.zeros(4)
         if self.status is None:
             velocity[:2] = self.path.tangent(s) * self.speed
-        return Command(pose=np.array([xy[0], xy[1], ctx.z, self.yaw]), velocity=velocity,
-                       force=press(self.force_n))
+        return Command(pose=np.array([xy[0], xy[1], self.hold[2], self.yaw]),
+                       velocity=velocity, force=press(self.force_n))
 
     def current_point(self, ctx: Context) -> np.ndarray:
         """Return the xy where the stored search stands (to resume from)."""

@@ -39,7 +39,11 @@ PEG_PREFIX = 'peg_in_hole.'
 ASSEMBLY_MODES = ('nac', 'nac_original', 'ifc')
 # A run whose sensed data stop for this long (wall time) has lost its graph.
 STALL_S = 5.0
-POSE_TOLERANCE = 1e-5            # m (and rad): re-send the attractor past this drift
+# Re-send the attractor when the controller's extrapolation drifts past these (m, rad; on
+# the spring axes only) or the velocity changes by more (m/s, rad/s): a straight segment
+# is one message, a spiral some tens per second.
+POSE_TOLERANCE = 5e-5
+VELOCITY_TOLERANCE = 2e-3
 
 
 def _msg_stamp(msg, stamp_ns: int) -> None:
@@ -105,6 +109,8 @@ class SupervisorNode(Node):
         self.runs = 0
         self.last_outcome = ''
         self.ticks = 0
+        self.sent_commands = 0
+        self.skipped = 0
         self._set_state('IDLE')
 
     # --- parameters --------------------------------------------------------------------
@@ -254,11 +260,14 @@ class SupervisorNode(Node):
             self._call(self.gripper_client, command.gripper)
         if self.sent is not None:
             sent_ns, sent = self.sent
-            drift = np.abs(sent.at((stamp_ns - sent_ns) / NS) - command.pose)
-            same_force = np.array_equal(np.isnan(sent.force), np.isnan(command.force)) and \
+            spring = np.isnan(command.force)
+            drift = np.abs(sent.at((stamp_ns + self.lead_ns - sent_ns) / NS) - command.pose)
+            same_force = np.array_equal(np.isnan(sent.force), spring) and \
                 np.allclose(np.nan_to_num(sent.force), np.nan_to_num(command.force))
-            if same_force and np.allclose(sent.velocity, command.velocity) \
-                    and np.all(drift < POSE_TOLERANCE) and sent.enabled == command.enabled:
+            if same_force and sent.enabled == command.enabled \
+                    and np.all(np.abs(sent.velocity - command.velocity) < VELOCITY_TOLERANCE) \
+                    and np.all(drift[spring] < POSE_TOLERANCE):
+                self.skipped += 1
                 return
         at_ns = stamp_ns + self.lead_ns
         pose_msg = PoseStamped()
@@ -283,6 +292,7 @@ class SupervisorNode(Node):
         if self.sent is None or self.sent[1].enabled != command.enabled:
             self._call(self.enable_client, command.enabled)
         self.sent = (stamp_ns + self.lead_ns, command)
+        self.sent_commands += 1
 
     def _finish(self) -> None:
         """Publish and log the result of a finished run, once."""
@@ -332,6 +342,7 @@ class SupervisorNode(Node):
         values = {'state': self.run.state if self.run else 'IDLE', 'running': running,
                   'assemblies': self.runs, 'last_outcome': self.last_outcome,
                   'controller_mode': self.controller_mode, 'ticks': self.ticks,
+                  'commands_sent': self.sent_commands, 'commands_skipped': self.skipped,
                   'fixture': self.task.name if self.task else ''}
         if self.task is not None:
             values['task_seed'] = self.task.seed
