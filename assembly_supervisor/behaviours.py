@@ -103,8 +103,8 @@ class GoTo(Pressing):
             direction = delta / length
             xy = self.start_xy + direction * travelled
             velocity[:2] = direction * self.speed
-        return Command(pose=np.array([xy[0], xy[1], self.hold[2], self.hold[3]]), velocity=velocity,
-                       force=press(self.force_n))
+        return Command(pose=np.array([xy[0], xy[1], self.hold[2], self.hold[3]]),
+                       velocity=velocity, force=press(self.force_n))
 
 
 class SearchPath:

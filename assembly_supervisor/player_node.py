@@ -9,7 +9,10 @@ A bag that cannot be read stops the player with the reason (for a truncated file
 `bag recover`).
 """
 
+import gc
+import queue
 import sys
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -27,6 +30,10 @@ from assembly_supervisor.bag import bag_info, BagError, parse_qos_metadata, read
 from assembly_supervisor.recorder_node import message_class
 
 NS = 1_000_000_000
+SERVE_PERIOD_S = 0.02       # serve services (spin the executor) this often while playing
+READ_AHEAD_MESSAGES = 20000  # decoded messages kept ahead of playback (a few chunks)
+GIL_SWITCH_S = 0.0005       # the read-ahead thread yields the GIL this often
+IDLE_COLLECT_S = 0.003      # collect garbage when the next message is this far away
 
 
 def parse_remaps(entries: list) -> dict:
@@ -158,23 +165,74 @@ class PlayerNode(Node):
             self.clock_pub.publish(msg)
 
     def play(self, executor) -> None:
-        """Play (and loop) until done or shutdown; services are served meanwhile."""
+        """Play (and loop) until done or shutdown; services are served meanwhile.
+
+        The cyclic garbage collector is paused while playing (its full passes stalled the
+        schedule by 10-20 ms) and run when the schedule leaves time (see _idle).
+        """
         wait_until = time.monotonic() + self.get_parameter('delay_s').value
         while rclpy.ok() and time.monotonic() < wait_until:
             executor.spin_once(timeout_sec=0.01)
-        while rclpy.ok():
-            self._play_once(executor)
-            if not self.loop or not rclpy.ok():
-                break
+        gc.collect()
+        gc.freeze()
+        gc.disable()
+        try:
+            while rclpy.ok():
+                self._play_once(executor)
+                if not self.loop or not rclpy.ok():
+                    break
+        finally:
+            gc.enable()
+            gc.unfreeze()
         self.done = True
         self.get_logger().info(self.summary())
 
+    def _read_ahead(self):
+        """Yield the bag's messages, decoded by a thread a few chunks ahead of playback.
+
+        Parsing one 64 KiB chunk takes ~5 ms of Python here: done inline it stalls the
+        schedule at every chunk; in a thread (with a short GIL switch interval) it does not.
+        """
+        done = object()
+        ahead = queue.Queue(maxsize=READ_AHEAD_MESSAGES)
+        stop = threading.Event()
+
+        def produce():
+            try:
+                for message in read_messages(self.path, topics=self.topics,
+                                             start_ns=self.start_ns, end_ns=self.end_ns):
+                    while not stop.is_set():
+                        try:
+                            ahead.put(message, timeout=0.1)
+                            break
+                        except queue.Full:
+                            continue
+                    if stop.is_set():
+                        return
+            except BagError as error:                    # surfaces in the player
+                ahead.put(error)
+            ahead.put(done)
+
+        thread = threading.Thread(target=produce, name='bag_read_ahead', daemon=True)
+        thread.start()
+        try:
+            while True:
+                item = ahead.get()
+                if item is done:
+                    return
+                if isinstance(item, BagError):
+                    raise item
+                yield item
+        finally:
+            stop.set()
+            thread.join(timeout=1.0)
+
     def _play_once(self, executor) -> None:
-        messages = read_messages(self.path, topics=self.topics, start_ns=self.start_ns,
-                                 end_ns=self.end_ns)
+        messages = self._read_ahead()
         wall0 = time.monotonic()
         bag0 = self.start_ns
         next_clock = bag0
+        last_spin = last_collect = time.monotonic()
         for message in messages:
             target = wall0 + (message.log_time_ns - bag0) / NS / self.rate
             while rclpy.ok():
@@ -199,7 +257,16 @@ class PlayerNode(Node):
                         next_clock += self.clock_period_ns
                         continue
                     remaining = min(remaining, clock_wall - time.monotonic())
-                executor.spin_once(timeout_sec=max(0.0, min(remaining, 0.002)))
+                # EventsExecutor.spin_once costs ~0.1 ms and can overshoot its timeout by
+                # milliseconds: wait with sleep, serve services every SERVE_PERIOD_S.
+                if time.monotonic() - last_spin > SERVE_PERIOD_S:
+                    executor.spin_once(timeout_sec=0.0)
+                    last_spin = time.monotonic()
+                elif remaining > IDLE_COLLECT_S and time.monotonic() - last_collect > 1.0:
+                    gc.collect(1)                     # young objects, while there is time
+                    last_collect = time.monotonic()
+                else:
+                    time.sleep(max(0.0, min(remaining, 0.001)))
             if not rclpy.ok():
                 return
             while self.clock_on and next_clock <= message.log_time_ns:
@@ -209,7 +276,9 @@ class PlayerNode(Node):
             self.lateness_ms.append((time.monotonic() - target) * 1e3)
             self.published += 1
             self.bag_now_ns = message.log_time_ns
-            executor.spin_once(timeout_sec=0.0)
+            if time.monotonic() - last_spin > SERVE_PERIOD_S:     # a busy stretch
+                executor.spin_once(timeout_sec=0.0)
+                last_spin = time.monotonic()
 
     def lateness(self) -> dict:
         """Return publishing lateness against the schedule (ms): median, p99, max."""
@@ -238,6 +307,7 @@ class PlayerNode(Node):
 def main(args=None) -> None:
     """Entry point of the bag_player executable."""
     from rclpy.experimental import EventsExecutor
+    sys.setswitchinterval(GIL_SWITCH_S)
     rclpy.init(args=args)
     node = None
     code = 0

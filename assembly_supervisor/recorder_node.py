@@ -374,8 +374,22 @@ class RecorderNode(Node):
             self, level=level, message=state, values=values))
 
     def destroy_node(self) -> None:
-        """Finish the open file (summary and footer) before going away."""
-        self._close()
+        """Finish the open file (summary and footer) before going away.
+
+        A second SIGINT or SIGTERM (bringup and a process-group signal both send one) must
+        not interrupt the summary: they are ignored while the file is finished.
+        """
+        import signal
+        import threading
+        previous = None
+        if threading.current_thread() is threading.main_thread():
+            previous = {s: signal.signal(s, signal.SIG_IGN)
+                        for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            self._close()
+        finally:
+            for sig, handler in (previous or {}).items():
+                signal.signal(sig, handler)
         super().destroy_node()
 
 

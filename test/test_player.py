@@ -118,8 +118,10 @@ def test_rate_window_filter_and_remap(ros, bag):
     assert listener.positions[0] == 100.0 and listener.positions[-1] == 200.0
     assert len(listener.positions) == 101
     assert listener.states == []                  # filtered out
-    span = listener.times[-1] - listener.times[0]
-    assert 0.03 < span < 0.1                      # 0.1 s of bag time at rate 2
+    # 0.1 s of bag time at rate 2, on schedule (the listener shares the player's executor,
+    # so its receive times only show the player's spin cadence).
+    assert 0.5 + 0.05 <= wall < 0.5 + 0.05 + 0.5
+    assert player.lateness()['median_ms'] < 2.0
 
 
 def test_pause_step_and_resume(ros, bag):
