@@ -265,12 +265,12 @@ def _open_reader(path):
 
 
 def read_messages(path, *, topics=None, start_ns: int = None, end_ns: int = None):
-    """Yield BagMessage in log_time order (optionally some topics, a time window)."""
+    """Yield BagMessage in log_time order (optionally some topics, a window, both ends in)."""
     f, reader = _open_reader(path)
     try:
         for schema, channel, message in reader.iter_messages(
-                topics=list(topics) if topics else None, start_time=start_ns,
-                end_time=end_ns, log_time_order=True):
+                topics=list(topics) if topics else None, starting_at=start_ns,
+                ending_at=end_ns, log_time_order=True):
             yield BagMessage(channel.topic, schema.name if schema else '', message.log_time,
                              message.publish_time, message.data, channel, schema)
     finally:

@@ -103,8 +103,7 @@ class PlayerNode(Node):
         self.start_ns = self.info['start_ns'] + int(
             self.get_parameter('start_offset_s').value * NS)
         duration = self.get_parameter('duration_s').value
-        # The reader's end is exclusive: +1 ns keeps a message at exactly offset + duration.
-        self.end_ns = self.start_ns + int(duration * NS) + 1 if duration > 0 else None
+        self.end_ns = self.start_ns + int(duration * NS) if duration > 0 else None
         self.publishers_ = {}
         qos_by_topic = self._recorded_qos()
         for topic in self.topics:
