@@ -15,8 +15,8 @@ import tempfile
 
 from adept_nac.resources import share_file
 from assembly_supervisor.bag import bag_info
-from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, make_client,
-                                       start_assembly, wait_result)
+from assembly_supervisor.graph import (complete_bags, GraphProcess, isolated_domain_id,
+                                       make_client, start_assembly, wait_bags, wait_result)
 from assembly_supervisor.peg_in_hole import STRATEGIES
 
 
@@ -73,9 +73,15 @@ def run(*, seed: int = 0, layers: int = 6, strategy: str = 'thesis',
         with GraphProcess(domain_id=domain, args=args, log_path=log_path):
             client = make_client(domain, lockstep_topics=False)
             try:
+                before = set(complete_bags(bag_dir)) if bag_dir and os.path.isdir(bag_dir) \
+                    else set()
                 print(start_assembly(client, '/assembly/start_peg_in_hole', 120.0),
                       flush=True)
-                return wait_result(client, timeout_s)
+                result = wait_result(client, timeout_s)
+                if result is not None and bag_dir is not None:
+                    # The recorder closes the assembly's file on the result: let it finish.
+                    wait_bags(bag_dir, 1, client, 60.0, exclude=before)
+                return result
             finally:
                 client.close()
 

@@ -16,7 +16,9 @@ import time
 import numpy as np
 
 _counter = itertools.count()
-STOP_TIMEOUT_S = 10.0
+# bringup escalates SIGINT -> SIGTERM -> SIGKILL over 10 s: wait for it longer than that
+# before killing the group, or a recorder still finishing its file is killed.
+STOP_TIMEOUT_S = 20.0
 
 
 def isolated_domain_id() -> int:
@@ -157,3 +159,31 @@ def lockstep_rate(args: list, *, window_s: float = 10.0) -> float:
             client.close()
     # diagnostics arrive once per second: the count is exact, the window +-1 s / window_s.
     return (last - first) / (t1 - t0)
+
+
+def complete_bags(folder, *, exclude=()) -> list:
+    """Return the MCAP files in folder that readers accept (finished), oldest first."""
+    from pathlib import Path
+
+    from assembly_supervisor.bag import bag_info, BagError
+    done = []
+    for path in sorted(Path(folder).glob('*.mcap'), key=lambda p: p.stat().st_mtime):
+        if path in exclude:
+            continue
+        try:
+            bag_info(path)
+        except BagError:
+            continue
+        done.append(path)
+    return done
+
+
+def wait_bags(folder, count: int, client, timeout_s: float, *, exclude=()) -> list:
+    """Spin until `count` finished bags (not in exclude) are in folder; return them."""
+    found = []
+
+    def ready():
+        found[:] = complete_bags(folder, exclude=exclude)
+        return len(found) >= count
+    wait_for(ready, client, timeout_s, period_s=0.2)
+    return list(found)

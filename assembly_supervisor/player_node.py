@@ -33,6 +33,7 @@ NS = 1_000_000_000
 SERVE_PERIOD_S = 0.02       # serve services (spin the executor) this often while playing
 READ_AHEAD_MESSAGES = 20000  # decoded messages kept ahead of playback (a few chunks)
 GIL_SWITCH_S = 0.0005       # the read-ahead thread yields the GIL this often
+REPLAY_DEPTH = 1000         # publisher queue of the volatile topics
 IDLE_COLLECT_S = 0.003      # collect garbage when the next message is this far away
 
 
@@ -48,16 +49,22 @@ def parse_remaps(entries: list) -> dict:
 
 
 def qos_of(profiles: list) -> QoSProfile:
-    """Return the QoS to replay with, from the recorded offered profiles."""
+    """Return the QoS to replay with, from the recorded offered profiles.
+
+    Reliability and durability as recorded; latched topics keep their depth (what a late
+    subscriber gets), the others get a deep queue: replayed faster than recorded, a depth of
+    10 would drop messages for a subscriber that is a moment late.
+    """
     if not profiles:
-        return QoSProfile(depth=100)
+        return QoSProfile(depth=REPLAY_DEPTH)
     p = profiles[0]
+    latched = p.get('durability') == 'transient_local'
     return QoSProfile(
-        history=HistoryPolicy.KEEP_LAST, depth=max(10, int(p.get('depth', 10))),
+        history=HistoryPolicy.KEEP_LAST,
+        depth=max(1, int(p.get('depth', 1))) if latched else REPLAY_DEPTH,
         reliability=ReliabilityPolicy.BEST_EFFORT if p.get('reliability') == 'best_effort'
         else ReliabilityPolicy.RELIABLE,
-        durability=DurabilityPolicy.TRANSIENT_LOCAL if p.get('durability') == 'transient_local'
-        else DurabilityPolicy.VOLATILE)
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
 
 class PlayerNode(Node):

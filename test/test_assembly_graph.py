@@ -12,7 +12,7 @@ from adept_nac.resources import share_file
 from assembly_supervisor import bag_cli
 from assembly_supervisor.bag import bag_info
 from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, make_client,
-                                       start_assembly, wait_for, wait_result)
+                                       start_assembly, wait_bags, wait_for, wait_result)
 
 SEED = 3
 
@@ -77,9 +77,9 @@ def test_two_layer_peg_in_hole_assembles_through_the_graph(graph, tmp_path):
     assert 'aborted on request' in client.result['reason']
     assert not client.call('/assembly/abort').success
     # One bag per assembly, named after task and seed, closed with the result as metadata.
-    wait_for(lambda: len(list((tmp_path / 'bags').glob('*.mcap'))) == 2, client, 10.0)
-    bags = sorted((tmp_path / 'bags').glob(f'peg_in_hole_seed{SEED}_*.mcap'))
+    bags = wait_bags(tmp_path / 'bags', 2, client, 60.0)
     assert len(bags) == 2
+    assert all(b.name.startswith(f'peg_in_hole_seed{SEED}_') for b in bags)
     outcomes = {bag_info(b)['metadata']['assembly_result']['outcome']: b for b in bags}
     assert set(outcomes) == {'assembled', 'aborted'}
     assembled = outcomes['assembled']

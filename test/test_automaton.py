@@ -303,3 +303,48 @@ def test_a_drop_before_the_press_is_established_is_a_found_hole():
     assert contact.values['z0'] == pytest.approx(peg.tops[1], abs=1e-6)
     assert run.result()['outcome'] == 'assembled'
     assert run.result()['figures']['false_events_recovered'] == 0
+
+
+# --- the other reusable behaviours ------------------------------------------------------
+def context_at(t, pose=(0.4, 0.3, 0.2, 0.1), wrench=(0.0, 0.0, 20.0, 0.0)):
+    from assembly_supervisor.automaton import Context
+    ctx = Context({})
+    ctx.sense = Sense(t, np.array(pose, float), np.array(wrench, float))
+    return ctx
+
+
+def test_rotational_search_sweeps_and_stops_on_a_moment():
+    from assembly_supervisor.behaviours import RotationalSearch
+    search = RotationalSearch(amplitude_rad=0.2, rate_rad_s=0.4, sweeps=2, force_n=20.0,
+                              established_n=15.0, moment_limit_nm=1.0)
+    search.start(context_at(0.0))
+    yaws = [search.tick(context_at(t)).pose[3] - 0.1 for t in np.arange(0.0, 1.55, 0.05)]
+    assert max(yaws) == pytest.approx(0.2, abs=0.021) and min(yaws) == pytest.approx(
+        -0.2, abs=0.021)
+    assert search.status == 'exhausted'            # 3 amplitudes of travel = 2 half-sweeps
+    command = search.tick(context_at(1.5))
+    assert command.force[2] == -20.0 and np.isnan(command.force[3])
+    blocked = RotationalSearch(amplitude_rad=0.2, rate_rad_s=0.4, sweeps=5, force_n=20.0,
+                               established_n=15.0, moment_limit_nm=1.0)
+    blocked.start(context_at(0.0))
+    blocked.tick(context_at(0.1, wrench=(0, 0, 20.0, 1.5)))
+    assert blocked.status == 'blocked'
+
+
+def test_retract_and_release_and_depart():
+    from assembly_supervisor.behaviours import ReleaseAndDepart, Retract
+    retract = Retract(height_m=0.02, speed_m_s=0.01)
+    retract.start(context_at(0.0))
+    assert retract.tick(context_at(1.0)).pose[2] == pytest.approx(0.21)
+    assert retract.status is None
+    command = retract.tick(context_at(3.0))
+    assert command.pose[2] == pytest.approx(0.22) and retract.status == 'arrived'
+    assert command.gripper is None
+    depart = ReleaseAndDepart(height_m=0.02, speed_m_s=0.01, settle_s=0.5)
+    depart.start(context_at(0.0))
+    waiting = depart.tick(context_at(0.4))
+    assert waiting.gripper is False and waiting.pose[2] == pytest.approx(0.2)
+    assert not waiting.velocity.any()
+    rising = depart.tick(context_at(1.5))
+    assert rising.gripper is False and rising.pose[2] == pytest.approx(0.21)
+    assert rising.velocity[2] == pytest.approx(0.01)

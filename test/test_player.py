@@ -58,6 +58,7 @@ class Listener(Node):
     def __init__(self, topic='/joint_states') -> None:
         super().__init__('listener')
         self.positions, self.times, self.clock, self.states = [], [], [], []
+        self.hook = None
         self.create_subscription(JointState, topic, self._on_joints, 1000)
         self.create_subscription(Clock, '/clock', self._on_clock, 1000)
         latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -66,6 +67,8 @@ class Listener(Node):
     def _on_joints(self, msg):
         self.positions.append(msg.position[0])
         self.times.append(time.monotonic())
+        if self.hook is not None:
+            self.hook()
 
     def _on_clock(self, msg):
         self.clock.append((time.monotonic(), msg.clock.sec * 10**9 + msg.clock.nanosec))
@@ -75,26 +78,37 @@ class Listener(Node):
 
 
 def play(bag, listener_topic='/joint_states', during=None, **params):
+    """Play in this thread; the listener spins its own executor in another, as a separate
+    process would (the player spins its executor only every 20 ms while playing)."""
+    import threading
     from assembly_supervisor.player_node import PlayerNode
     overrides = [Parameter('bag', value=str(bag)), Parameter('delay_s', value=0.5)]
     overrides += [Parameter(k, value=v) for k, v in params.items()]
     player = PlayerNode(parameter_overrides=overrides)
     listener = Listener(listener_topic)
-    executor = EventsExecutor()
+    executor, listening = EventsExecutor(), EventsExecutor()
     executor.add_node(player)
-    executor.add_node(listener)
+    listening.add_node(listener)
+    stop = threading.Event()
+
+    def listen():
+        while not stop.is_set():
+            listening.spin_once(timeout_sec=0.01)
+    thread = threading.Thread(target=listen, daemon=True)
+    thread.start()
     if during is not None:
-        during(listener)
+        during(listener, player)
     start = time.monotonic()
     try:
         player.play(executor)
         end = time.monotonic()
-        deadline = end + 0.5
-        while time.monotonic() < deadline:       # let the last messages arrive
-            executor.spin_once(timeout_sec=0.02)
+        time.sleep(0.5)                          # let the last messages arrive
         return player, listener, end - start
     finally:
+        stop.set()
+        thread.join(timeout=5.0)
         executor.shutdown()
+        listening.shutdown()
         player.destroy_node()
         listener.destroy_node()
 
@@ -123,10 +137,22 @@ def test_rate_window_filter_and_remap(ros, bag):
     assert wall >= 0.5 + 0.2
 
 
+def test_loop_plays_the_bag_again(ros, bag):
+    def during(listener, player):
+        def stop_after_two_rounds():
+            if len(listener.positions) >= 2 * N:
+                player.loop = False                # end after the current round
+        listener.hook = stop_after_two_rounds
+    player, listener, _ = play(bag, during=during, loop=True, rate=4.0)
+    assert len(listener.positions) >= 2 * N
+    assert listener.positions[:N] == [float(k) for k in range(N)]
+    assert listener.positions[N:2 * N] == [float(k) for k in range(N)]     # again
+
+
 def test_pause_step_and_resume(ros, bag):
     calls = {}
 
-    def during(listener):
+    def during(listener, player):
         clients = {name: listener.create_client(Trigger, f'/bag_player/{name}')
                    for name in ('play_next', 'resume')}
 
