@@ -1,13 +1,17 @@
-"""Shared fixtures: the installed robot description, plant and a world factory."""
+"""Shared fixtures: the installed robot description, plant, a world factory, rclpy."""
+
+import os
 
 import numpy as np
 import pytest
+import rclpy
 
 from adept_nac.control import IdentifiedParams
 from adept_nac.resources import share_file
 from adept_nac.robot_model import RobotModel
 from adept_sim.plant import load_plant
 from adept_sim.world import AdeptWorld
+from assembly_supervisor.graph import isolated_domain_id
 
 
 @pytest.fixture(scope='session')
@@ -44,3 +48,13 @@ def make_world(urdf_path, plant):
     yield factory
     for world in worlds:
         world.close()
+
+
+@pytest.fixture(scope='module')
+def ros():
+    """Rclpy in this process on an isolated domain, for one test module."""
+    os.environ['ROS_DOMAIN_ID'] = str(isolated_domain_id())
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()

@@ -1,22 +1,8 @@
 """Nodes with real rclpy in this process: invalid parameters are refused with a reason."""
 
-import os
-
 import numpy as np
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
-
-from assembly_supervisor.graph import isolated_domain_id
-
-
-@pytest.fixture(scope='module')
-def ros():
-    os.environ['ROS_DOMAIN_ID'] = str(isolated_domain_id())
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
 
 
 @pytest.fixture

@@ -1,10 +1,8 @@
 """bag_player in this process: schedule, rate, window, filter, remap, QoS, pause and step."""
 
-import os
 import time
 
 import pytest
-import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -16,22 +14,12 @@ from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
 from assembly_supervisor.bag import BagError, BagWriter
-from assembly_supervisor.graph import isolated_domain_id
 
 RELIABLE = [{'history': 'keep_last', 'depth': 10, 'reliability': 'reliable',
              'durability': 'volatile'}]
 LATCHED = [{'history': 'keep_last', 'depth': 1, 'reliability': 'reliable',
             'durability': 'transient_local'}]
 N = 300                        # 0.3 s of 1 kHz joint states
-
-
-@pytest.fixture(scope='module')
-def ros():
-    os.environ['ROS_DOMAIN_ID'] = str(isolated_domain_id())
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
 
 
 @pytest.fixture(scope='module')

@@ -4,7 +4,6 @@ import os
 import time
 
 import pytest
-import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -14,16 +13,6 @@ from std_srvs.srv import Trigger
 
 from assembly_supervisor import bag_cli
 from assembly_supervisor.bag import bag_info, read_messages
-from assembly_supervisor.graph import isolated_domain_id
-
-
-@pytest.fixture(scope='module')
-def ros():
-    os.environ['ROS_DOMAIN_ID'] = str(isolated_domain_id())
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
 
 
 def spin_until(executor, predicate, timeout_s=10.0):
