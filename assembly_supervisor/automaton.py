@@ -8,6 +8,7 @@ outcomes. Declarations are validated on construction. `tick` is called once per 
 cycle with sim time and never blocks.
 """
 
+from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 import math
 from typing import Callable, Optional
@@ -83,7 +84,7 @@ class Context:
         return float(self.sense.pose[2])
 
 
-class Behaviour:
+class Behaviour(ABC):
     """A continuous control law for one state: start() on entry, then tick() every cycle.
 
     `status` is None while running and a short word when the behaviour has finished
@@ -101,9 +102,9 @@ class Behaviour:
         self.hold = np.array(ctx.sense.pose, float)
         self.t0 = ctx.sense.t
 
+    @abstractmethod
     def tick(self, ctx: Context) -> Command:
         """Return the command of this cycle."""
-        raise NotImplementedError
 
 
 @dataclass

@@ -5,6 +5,7 @@ and velocity) and the per-axis force override (the constant presses of the thesi
 behaviour that finishes sets `status`; guards of the automaton read it.
 """
 
+from abc import ABC, abstractmethod
 import math
 
 import numpy as np
@@ -107,20 +108,20 @@ class GoTo(Pressing):
                        velocity=velocity, force=press(self.force_n))
 
 
-class SearchPath:
+class SearchPath(ABC):
     """A search path around a centre, by arc length s (m): point(s), tangent(s), end."""
 
+    @abstractmethod
     def point(self, s: float) -> np.ndarray:
         """Offset from the centre at arc length s."""
-        raise NotImplementedError
 
+    @abstractmethod
     def tangent(self, s: float) -> np.ndarray:
         """Return the unit direction of motion at s."""
-        raise NotImplementedError
 
+    @abstractmethod
     def exhausted(self, s: float) -> bool:
         """Whether the path has covered its whole range at s."""
-        raise NotImplementedError
 
 
 class RectangularPath(SearchPath):
