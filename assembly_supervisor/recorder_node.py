@@ -122,6 +122,8 @@ class RecorderNode(Node):
         self.chunk_size = self.get_parameter('chunk_size_kb').value * 1024
         self.per_assembly = self.get_parameter('per_assembly').value
         self.selection = self._selection({})
+        self.split_size_mb = self.get_parameter('split_size_mb').value
+        self.split_duration_s = self.get_parameter('split_duration_s').value
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.sim_clock = SimClock() if self.get_parameter('use_sim_time').value else None
         self.writer = None
@@ -188,6 +190,9 @@ class RecorderNode(Node):
         for name in ('split_size_mb', 'split_duration_s'):
             if name in overrides and overrides[name] < 0:
                 return refuse(f'{name} must be >= 0')
+        # Read on every message: kept as attributes, not looked up per message.
+        self.split_size_mb = overrides.get('split_size_mb', self.split_size_mb)
+        self.split_duration_s = overrides.get('split_duration_s', self.split_duration_s)
         return accept()
 
     # --- discovery and recording ---------------------------------------------------------
@@ -275,8 +280,7 @@ class RecorderNode(Node):
         self._maybe_split()
 
     def _maybe_split(self) -> None:
-        size = self.get_parameter('split_size_mb').value
-        duration = self.get_parameter('split_duration_s').value
+        size, duration = self.split_size_mb, self.split_duration_s
         w = self.writer
         if (size > 0 and w.bytes_written > size * 1e6) or \
                 (duration > 0 and w.first_ns is not None

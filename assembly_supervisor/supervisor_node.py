@@ -19,13 +19,14 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 import numpy as np
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 
 from adept_nac.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_nac.node_common import (accept, describe, diagnostic_status, LOCKSTEP_QOS,
-                                   parse_joint_state, parse_wrench, publish_diagnostics,
+                                   parse_joint_state, publish_diagnostics,
                                    refuse, run_node, StampSync)
 from adept_nac.resources import resolve
 from adept_nac.robot_model import JOINT_NAMES, RobotModel
@@ -160,11 +161,20 @@ class SupervisorNode(Node):
             self.sync.put('joints', parsed[0], parsed[1]['position'])
 
     def _on_wrench(self, data: bytes) -> None:
+        # The lockstep layout (frame base_link) decodes directly; any other (frame 'untared'
+        # before ft_sensor's tare, a foreign publisher) is deserialized.
         fast = self.wrench_layout.decode(data)
-        self.sensor_tared = fast is not None        # frame 'untared' before the tare
-        parsed = parse_wrench(self.wrench_layout, data)
-        if parsed is not None:
-            self.sync.put('wrench', parsed[0], parsed[1][[0, 1, 2, 5]])
+        if fast is not None:
+            stamp_ns, wrench, tared = fast[0], fast[1]['wrench'], True
+        else:
+            msg = deserialize_message(data, WrenchStamped)
+            f, t = msg.wrench.force, msg.wrench.torque
+            stamp_ns = msg.header.stamp.sec * NS + msg.header.stamp.nanosec
+            wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+            tared = msg.header.frame_id != 'untared'
+        self.sensor_tared = tared
+        if np.isfinite(wrench).all():
+            self.sync.put('wrench', stamp_ns, wrench[[0, 1, 2, 5]])
 
     # --- services ----------------------------------------------------------------------
     def _not_ready(self) -> str:
