@@ -2,13 +2,14 @@
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
-SOURCES := $(shell find adept_sim adept_nac assembly_supervisor config urdf scripts resource \
+SOURCES := $(shell find adept_common adept_sim adept_nac assembly_supervisor assembly_records \
+             assembly_rigs config urdf scripts resource \
              -type f ! -name '*.pyc') setup.py setup.cfg package.xml
 # The venv is the ament prefix: `ros2 run` and ament_index find the package there.
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 
-.PHONY: venv install demo test bench lint clean
+.PHONY: venv install demo test test-fast bench lint clean
 
 venv: $(VENV)/.stamp-deps
 
@@ -32,6 +33,10 @@ demo: install
 
 test: install
 	$(BIN)/python -m pytest -q test
+
+# The unit layer only (pure cores, in-process nodes): under a minute.
+test-fast: install
+	$(BIN)/python -m pytest -q -m unit test
 
 bench: install
 	$(BIN)/python bench/lockstep.py

@@ -11,12 +11,14 @@ EXECUTABLES = {
     'ft_sensor': 'adept_sim.ft_sensor_node:main',
     'nac_controller': 'adept_nac.controller_node:main',
     'assembly_supervisor': 'assembly_supervisor.supervisor_node:main',
-    'bag_recorder': 'assembly_supervisor.recorder_node:main',
-    'bag_player': 'assembly_supervisor.player_node:main',
-    'bag': 'assembly_supervisor.bag_cli:main',
-    'bringup': 'assembly_supervisor.bringup:main',
-    'demo': 'assembly_supervisor.demo:main',
+    'bag_recorder': 'assembly_records.recorder_node:main',
+    'bag_player': 'assembly_records.player_node:main',
+    'bag': 'assembly_records.bag_cli:main',
+    'bringup': 'assembly_rigs.bringup:main',
+    'demo': 'assembly_rigs.demo:main',
 }
+PACKAGES = ('adept_common', 'adept_sim', 'adept_nac', 'assembly_supervisor', 'assembly_records',
+            'assembly_rigs')
 
 
 def _files(folder: str, pattern: str) -> list:
@@ -26,8 +28,7 @@ def _files(folder: str, pattern: str) -> list:
 setup(
     name=PACKAGE,
     version='0.1.0',
-    packages=find_packages(include=['adept_sim', 'adept_sim.*', 'adept_nac', 'adept_nac.*',
-                                    'assembly_supervisor', 'assembly_supervisor.*']),
+    packages=find_packages(include=[p for name in PACKAGES for p in (name, name + '.*')]),
     data_files=[
         ('share/ament_index/resource_index/packages', ['resource/' + PACKAGE]),
         ('share/' + PACKAGE, ['package.xml']),

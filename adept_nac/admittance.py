@@ -9,8 +9,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from adept_common.robot import RobotModel
 from adept_nac.control import ControlConfigError, finite_vector, IdentifiedParams
-from adept_nac.robot_model import RobotModel
 
 MODES = ('nac', 'nac_original', 'ifc')
 # Actuator velocity (measured + planned) at which the Coulomb feed-forward reaches its full

@@ -8,9 +8,8 @@ per cycle, and a command stamped a few steps ahead lands on the same step in eve
 
 import numpy as np
 
+from adept_common.timebase import NANOSECONDS
 from adept_nac.admittance import ForceOverride
-
-NANOSECONDS = 1_000_000_000
 
 
 class AttractorTrack:

@@ -10,7 +10,19 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from adept_nac.robot_model import NutAndBolt
+from adept_common.robot import NutAndBolt
+
+
+# Joint PD defaults: critically damped on the identified inertias (6.5, 2.1, 18, 0.008);
+# integral clamped near the Coulomb levels (8, 4.5, 12, 0.37) so it only removes stiction
+# offsets. The one source for nac_controller's parameters, the rigs and the benches.
+DEFAULT_PD = {
+    'kp': [6000.0, 3000.0, 40000.0, 60.0],
+    'kd': [390.0, 160.0, 1700.0, 1.4],
+    'ki': [20000.0, 10000.0, 200000.0, 200.0],
+    'integral_limit': [12.0, 7.0, 20.0, 0.6],
+    'max_joint_velocity': [1.0, 1.0, 0.2, 3.0],
+}
 
 
 class ControlConfigError(ValueError):
@@ -171,3 +183,11 @@ class JointPd:
     def settled(self) -> bool:
         """Whether the reference has reached the target."""
         return self.reference is not None and bool(np.all(self.reference == self.target))
+
+
+def default_pd_gains(**overrides) -> PdGains:
+    """Return nac_controller's default PD gains (DEFAULT_PD), some replaced."""
+    values = dict(DEFAULT_PD, **overrides)
+    return PdGains.create(kp=values['kp'], kd=values['kd'], ki=values['ki'],
+                          integral_limit=values['integral_limit'],
+                          max_velocity=values['max_joint_velocity'])

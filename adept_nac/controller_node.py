@@ -1,12 +1,11 @@
 """nac_controller: the AdeptOne's controller node: modes nac, nac_original, ifc, pd.
 
-Lockstep: for each step k it waits for /joint_states and /ft_sensor/wrench stamped k, computes
-the actuator efforts and publishes /joint_commands stamped k. Targets: a Cartesian pose on
-/nac/attractor (x, y, z, yaw of the tip frame) or joints on /nac/joint_target; a message
-stamped in the future takes effect at that sim time (scripted runs stay deterministic).
+A thin adapter over adept_nac.cycle.ControllerCycle. Lockstep: for each step k it waits for
+/joint_states and /ft_sensor/wrench stamped k, runs one cycle and publishes /joint_commands
+stamped k. Targets: a Cartesian pose on /nac/attractor (x, y, z, yaw of the tip frame) or
+joints on /nac/joint_target; a message stamped in the future takes effect at that sim time
+(scripted runs stay deterministic). The active mode is published latched on /nac/mode.
 """
-
-import math
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
@@ -14,53 +13,36 @@ import numpy as np
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 from std_srvs.srv import SetBool
 
-from adept_nac.admittance import (AdmittanceController, AdmittanceGains, DEFAULT_ADMITTANCE,
-                                  ForceOverride, MODES as ADMITTANCE_MODES)
-from adept_nac.attractor import AttractorTrack
-from adept_nac.control import (actuator_command, ControlConfigError, IdentifiedParams,
-                               JointPd, PdGains)
-from adept_nac.fast_cdr import joint_state_layout, wrench_stamped_layout
-from adept_nac.node_common import (accept, all_finite, arm_values, describe, diagnostic_status,
-                                   LOCKSTEP_QOS, parse_joint_state,
-                                   publish_diagnostics, refuse, run_node, stamp_to_ns,
-                                   StampSync)
-from adept_nac.resources import resolve
-from adept_nac.robot_model import JOINT_NAMES, RobotModel, RobotModelError
+from adept_common.frames import BASE_FRAME, TOOL_FRAME, UNTARED_FRAME
+from adept_common.resources import resolve
+from adept_common.robot import JOINT_NAMES, RobotModel
+from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
+from adept_common.ros.messages import (all_finite, arm_values, decode_wrench,
+                                       parse_joint_state, stamp_to_ns, yaw_of)
+from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
+                                   refuse, run_node)
+from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
+from adept_common.stamp_sync import StampSync
+from adept_nac.admittance import AdmittanceGains, DEFAULT_ADMITTANCE, ForceOverride
+from adept_nac.control import (ControlConfigError, DEFAULT_PD, IdentifiedParams, PdGains)
+from adept_nac.cycle import ControllerCycle, MODES
 
-MODES = ('pd',) + ADMITTANCE_MODES
-UNTARED_FRAME = 'untared'                  # ft_sensor's frame id before its start-up tare
-STALE_WRENCH_NS = 20_000_000               # no wrench for 20 ms of sim time: safe hold
-GAIN_PARAMETERS = ('kp', 'kd', 'ki', 'integral_limit', 'max_joint_velocity')
-ADMITTANCE_PARAMETERS = ('k_vir', 'b_vir', 'nac_kp', 'nac_kv', 'max_distance', 'max_wrench')
-# Defaults: critically damped on the identified inertias (6.5, 2.1, 18, 0.008); integral
-# clamped near the Coulomb levels (8, 4.5, 12, 0.37) so it only removes stiction offsets.
-DEFAULT_GAINS = {
-    'kp': [6000.0, 3000.0, 40000.0, 60.0],
-    'kd': [390.0, 160.0, 1700.0, 1.4],
-    'ki': [20000.0, 10000.0, 200000.0, 200.0],
-    'integral_limit': [12.0, 7.0, 20.0, 0.6],
-    'max_joint_velocity': [1.0, 1.0, 0.2, 3.0],
-}
-
-
-def yaw_of(quaternion) -> float:
-    """Rotation about z of an xyzw quaternion (the SCARA's only rotation)."""
-    q = quaternion
-    return math.atan2(2.0 * (q.w * q.z + q.x * q.y), 1.0 - 2.0 * (q.y * q.y + q.z * q.z))
+GAIN_PARAMETERS = tuple(DEFAULT_PD)
+ADMITTANCE_PARAMETERS = tuple(DEFAULT_ADMITTANCE)
 
 
 class ControllerNode(Node):
-    """NAC (eq. 4.5; 4.1), IFC (eq. 5.1) or joint PD, all with the corrections of 3.1.3."""
+    """Parameters and messages in, one ControllerCycle per step, commands out."""
 
     def __init__(self, **kwargs) -> None:
         super().__init__('nac_controller', **kwargs)
         p = self.declare_parameter
         p('mode', 'nac', describe(f"control law, one of {', '.join(MODES)}"))
-        for name, value in DEFAULT_GAINS.items():
+        for name, value in DEFAULT_PD.items():
             p(name, value, describe(f'pd: {name} per joint (joint1..joint4, SI units)'))
         for name, value in DEFAULT_ADMITTANCE.items():
             p(name, value, describe(f'nac/ifc: {name} (x, y, z, yaw; 4 values or 16 for '
@@ -69,61 +51,46 @@ class ControllerNode(Node):
         p('identified_file', 'config/identified.yaml',
           describe("the controller's robot parameters", read_only=True))
         p('urdf_file', 'urdf/adept_one.urdf', describe('robot description', read_only=True))
-        p('tip_frame', 'tcp', describe('frame the attractor pose refers to', read_only=True))
+        p('tip_frame', TOOL_FRAME, describe('frame the attractor pose refers to',
+                                            read_only=True))
         p('initial_target', Parameter.Type.DOUBLE_ARRAY,
           describe('tip pose (x, y, z, yaw) to go to at start; unset: hold', read_only=True))
-        p('seed', 0, describe('common seed (unused by pd)', read_only=True, low=0,
-                              high=2**31 - 1, integer=True))
-        self.mode = self.get_parameter('mode').value
-        if self.mode not in MODES:
-            raise ValueError(f"mode must be one of {MODES}, got '{self.mode}'")
-        self.dt_s = self.get_parameter('dt_s').value
-        self.ident = IdentifiedParams.load(resolve(self.get_parameter('identified_file').value))
-        self.model = RobotModel.from_file(resolve(self.get_parameter('urdf_file').value),
-                                          tip_frame=self.get_parameter('tip_frame').value)
-        self.pd = JointPd(self._gains_from({}), self.dt_s)
-        self.admittance = AdmittanceController(self.model, self.ident,
-                                               self._admittance_from({}), dt_s=self.dt_s,
-                                               mode=self.mode if self.mode != 'pd' else 'nac')
-        self.pending_admittance = None
-        self.pending_mode = None
-        self.attractor = None           # (x, y, z, yaw) of the tip frame, this cycle
-        self.track = AttractorTrack()   # stamped attractor, velocity and force commands
-        self.now_ns = 0
-        self.enabled = True
-        self.f_env = np.zeros(4)
-        self.distance_clamps = 0
-        self.wrench_clamps = 0
-        self.sensor_tared = False
-        self.safe_hold = False
-        self.last_wrench = np.zeros(4)
-        self.last_wrench_ns = None
-        self.last_joints = None
-        self.stale_cycles = 0
-        self.pending_gains = None
-        self.pending_enable = None
-        self.pending_targets = []      # (activation ns, joint target)
+        mode = self.get_parameter('mode').value
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {', '.join(MODES)}, got '{mode}'")
+        model = RobotModel.from_file(resolve(self.get_parameter('urdf_file').value),
+                                     tip_frame=self.get_parameter('tip_frame').value)
+        self.cycle = ControllerCycle(
+            model, IdentifiedParams.load(resolve(self.get_parameter('identified_file').value)),
+            pd_gains=self._gains_from({}), admittance_gains=self._admittance_from({}),
+            dt_s=self.get_parameter('dt_s').value, mode=mode)
         try:
             initial = list(self.get_parameter('initial_target').value)
         except ParameterUninitializedException:
             initial = []        # unset: hold where the robot is
         if initial:
-            self.pending_targets.append((0, np.asarray(initial, float), self._ik(initial)))
-            self.track.push(0, 'pose', np.asarray(initial, float))
+            reason = self.cycle.push_attractor(0, initial)
+            if reason and mode == 'pd':
+                raise ValueError(f'initial_target: {reason}')
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.cmd_pub = self.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
         self.state_pub = self.create_publisher(JointState, '/nac/state', LOCKSTEP_QOS)
         self.virtual_pub = self.create_publisher(WrenchStamped, '/nac/virtual_wrench',
                                                  LOCKSTEP_QOS)
+        self.mode_pub = self.create_publisher(String, '/nac/mode', LATCHED_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.sync = StampSync(('joints', 'wrench'), self._on_step, repeat=self._republish)
         self._last_command = None
-        # Lockstep traffic as CDR bytes in fixed layouts (adept_nac.fast_cdr).
+        self.rejected = 0
+        self.sensor_tared = False
+        self.last_wrench = np.zeros(4)
+        self.last_joints = None
+        # Lockstep traffic as CDR bytes in fixed layouts (adept_common.ros.fast_cdr).
         self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
-        self.wrench_layout = wrench_stamped_layout('base_link')
+        self.wrench_layouts = {BASE_FRAME: wrench_stamped_layout(BASE_FRAME)}
         self.command_layout = joint_state_layout(JOINT_NAMES, position=0, velocity=0, effort=4)
         self.state_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=0, effort=0)
-        self.virtual_layout = wrench_stamped_layout('base_link')
+        self.virtual_layout = wrench_stamped_layout(BASE_FRAME)
         self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS,
                                  raw=True)
         self.create_subscription(WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
@@ -136,9 +103,7 @@ class ControllerNode(Node):
         self.create_subscription(JointState, '/nac/joint_target', self._on_joint_target, 10)
         self.create_service(SetBool, '/nac/enable', self._on_enable)
         self.create_timer(1.0, self._publish_diagnostics)
-        self.cycles = 0
-        self.rejected = 0
-        self.saturated_cycles = 0
+        self._publish_mode()
 
     # --- parameters --------------------------------------------------------------------
     def _gains_from(self, overrides: dict) -> PdGains:
@@ -169,20 +134,14 @@ class ControllerNode(Node):
             return refuse(str(error))
         # Applied between cycles, never mid-cycle.
         if gains is not None:
-            self.pending_gains = gains
+            self.cycle.request_gains(gains)
         if admittance is not None:
-            self.pending_admittance = admittance
-        if 'mode' in overrides and overrides['mode'] != self.mode:
-            self.pending_mode = overrides['mode']
+            self.cycle.request_admittance(admittance)
+        if 'mode' in overrides:
+            self.cycle.request_mode(overrides['mode'])
         return accept()
 
     # --- targets -----------------------------------------------------------------------
-    def _ik(self, pose) -> np.ndarray:
-        seed_sign = 1.0
-        if self.pd.reference is not None:
-            seed_sign = 1.0 if self.pd.reference[1] >= 0.0 else -1.0
-        return self.model.inverse_kinematics(np.asarray(pose, float), elbow_sign=seed_sign)
-
     def _reject(self, reason: str) -> None:
         self.rejected += 1
         self.get_logger().warning(f'rejected input: {reason} ({self.rejected} so far)',
@@ -196,16 +155,9 @@ class ControllerNode(Node):
             self._reject('non-finite attractor')
             return
         pose = np.array([position.x, position.y, position.z, yaw_of(orientation)])
-        try:
-            target = self._ik(pose)
-        except RobotModelError as error:
-            if self.mode == 'pd':
-                self._reject(f'attractor unreachable: {error}')
-                return
-            target = None     # fine for an attractor (e.g. below a surface), not for pd
-        stamp_ns = stamp_to_ns(msg.header.stamp)
-        self.pending_targets.append((stamp_ns, pose, target))
-        self.track.push(stamp_ns, 'pose', pose, now_ns=self.now_ns)
+        reason = self.cycle.push_attractor(stamp_to_ns(msg.header.stamp), pose)
+        if reason:
+            self._reject(reason)
 
     def _on_attractor_velocity(self, msg: TwistStamped) -> None:
         twist = msg.twist
@@ -213,8 +165,7 @@ class ControllerNode(Node):
         if not all_finite(values):
             self._reject('non-finite attractor velocity')
             return
-        self.track.push(stamp_to_ns(msg.header.stamp), 'velocity', np.array(values),
-                        now_ns=self.now_ns)
+        self.cycle.push_velocity(stamp_to_ns(msg.header.stamp), values)
 
     def _on_force_command(self, msg: WrenchStamped) -> None:
         f, t = msg.wrench.force, msg.wrench.torque
@@ -223,27 +174,21 @@ class ControllerNode(Node):
             self._reject('infinite force command (NaN releases an axis)')
             return
         selection = np.isfinite(values)
-        self.track.push(stamp_to_ns(msg.header.stamp), 'force',
-                        ForceOverride(selection, np.where(selection, values, 0.0)),
-                        now_ns=self.now_ns)
+        self.cycle.push_force(stamp_to_ns(msg.header.stamp),
+                              ForceOverride(selection, np.where(selection, values, 0.0)))
 
     def _on_joint_target(self, msg: JointState) -> None:
         target = arm_values(msg.name, msg.position)
         if target is None:
             self._reject('joint target needs finite positions of joint1..joint4')
             return
-        if not self.model.within_limits(target):
-            self._reject(f'joint target {np.round(target, 4).tolist()} outside the limits')
-            return
-        stamp_ns = stamp_to_ns(msg.header.stamp)
-        pose = self.model.forward_kinematics(target)
-        self.pending_targets.append((stamp_ns, pose, target))
-        self.track.push(stamp_ns, 'pose', pose, now_ns=self.now_ns)
+        reason = self.cycle.push_joint_target(stamp_to_ns(msg.header.stamp), target)
+        if reason:
+            self._reject(reason)
 
     def _on_enable(self, request, response):
         """Disable: zero effort from the next cycle (thesis ACCEPT); enable: hold, bumpless."""
-        if request.data != self.enabled:
-            self.pending_enable = bool(request.data)
+        self.cycle.request_enable(request.data)
         response.success = True
         response.message = 'enabled' if request.data else 'disabled: zero effort'
         return response
@@ -261,141 +206,68 @@ class ControllerNode(Node):
             parsed = (fast[0], self.last_joints)
         stamp_ns, joints = parsed
         self.last_joints = {k: v.copy() for k, v in joints.items()}
-        if self.mode != 'pd' and self.last_wrench_ns is not None \
-                and stamp_ns - self.last_wrench_ns > STALE_WRENCH_NS:
+        if self.cycle.is_stale(stamp_ns):
             # No wrench for too long (realtime): answer from the joints alone, in safe hold.
-            self.stale_cycles += 1
             self._on_step(stamp_ns, {'joints': joints, 'wrench': np.zeros(4)}, stale=True)
             return
         self.sync.put('joints', stamp_ns, joints)
 
     def _on_wrench(self, data: bytes) -> None:
-        fast = self.wrench_layout.decode(data)
-        if fast is not None:
-            stamp_ns, wrench, frame = fast[0], fast[1]['wrench'], 'base_link'
-        else:
-            msg = deserialize_message(data, WrenchStamped)
-            f, t = msg.wrench.force, msg.wrench.torque
-            stamp_ns, frame = stamp_to_ns(msg.header.stamp), msg.header.frame_id
-            wrench = np.array([f.x, f.y, f.z, t.x, t.y, t.z])
+        decoded = decode_wrench(self.wrench_layouts, data)
+        if decoded is None:
+            self._reject('malformed wrench')
+            return
+        stamp_ns, wrench, frame = decoded
         self.sensor_tared = frame != UNTARED_FRAME
         if np.isfinite(wrench).all():
             self.last_wrench = wrench[[0, 1, 2, 5]].copy()
         else:
             self._reject('non-finite wrench (the last valid one is held)')
-        self.last_wrench_ns = stamp_ns
+        self.cycle.wrench_arrived(stamp_ns)
         self.sync.put('wrench', stamp_ns, self.last_wrench)
 
     def _on_step(self, stamp_ns: int, inputs: dict, stale: bool = False) -> None:
-        q, qd = inputs['joints']['position'], inputs['joints']['velocity']
-        if stamp_ns < self.now_ns:
-            # Sim time went back: adept_sim was reset. Restart at the robot, forget the
-            # commands of the old timeline.
-            self.get_logger().info('sim time went back (simulator reset): holding at the robot')
-            self.track = AttractorTrack()
-            self.pending_targets = []
-            self.admittance.reset(q)
-            self.pd.reset(q)
-        self.now_ns = stamp_ns
-        self._apply_pending(q, stamp_ns)
-        due = [t for t in self.pending_targets if t[0] <= stamp_ns]
-        if due:
-            joint_target = due[-1][2]
-            if joint_target is not None:
-                self.pd.set_target(joint_target)
-            self.pending_targets = [t for t in self.pending_targets if t[0] > stamp_ns]
-        self.attractor, attractor_velocity, override = self.track.at(stamp_ns)
-        if not self.enabled:
-            self._publish_command(stamp_ns, np.zeros(4), q)
-            return
-        hold = self.mode != 'pd' and (stale or not self.sensor_tared)
-        if self.safe_hold != hold:
-            self.safe_hold = hold
-            self.get_logger().warning('safe hold: sensor stale or not tared; model frozen at '
-                                      'the robot, attractor ignored' if hold else
-                                      'safe hold released: fresh, tared sensor data')
-        if self.mode == 'pd':
-            tau_joint, friction_ff = self.pd.update(q, qd), None
-            state = self.pd.reference
-        elif hold:
-            self.admittance.reset(q)                  # the model stays on the robot
-            tau_joint, friction_ff = -self.admittance.gains.kv * qd, None
-            state = q
-        else:
-            tau_joint, friction_ff, info = self.admittance.update(
-                q, qd, self.attractor, attractor_velocity, inputs['wrench'], override)
-            self.distance_clamps += info.distance_clamped
-            self.wrench_clamps += info.wrench_clamped
-            state = self.admittance.theta
-            self.virtual_pub.publish(self.virtual_layout.encode(
-                stamp_ns, wrench=[info.f_vir[0], info.f_vir[1], info.f_vir[2], 0.0, 0.0,
-                                  info.f_vir[3]]))
-        command = actuator_command(tau_joint, self.model.coupling, self.ident,
-                                   friction_ff=friction_ff)
-        if np.any(np.abs(command) >= self.ident.command_limit):
-            self.saturated_cycles += 1
-        self._publish_command(stamp_ns, command, state)
-
-    def _publish_command(self, stamp_ns: int, command: np.ndarray, state) -> None:
-        self._last_command = self.command_layout.encode(stamp_ns, effort=command)
+        joints = inputs['joints']
+        mode = self.cycle.mode
+        out = self.cycle.step(stamp_ns, joints['position'], joints['velocity'],
+                              inputs['wrench'], tared=self.sensor_tared, stale=stale)
+        for event in out.events:
+            self.get_logger().info(event)
+        self._last_command = self.command_layout.encode(stamp_ns, effort=out.command)
         self.cmd_pub.publish(self._last_command)
-        self.state_pub.publish(self.state_layout.encode(stamp_ns, position=state))
-        self.cycles += 1
+        self.state_pub.publish(self.state_layout.encode(stamp_ns, position=out.state))
+        if out.f_vir is not None:
+            f = out.f_vir
+            self.virtual_pub.publish(self.virtual_layout.encode(
+                stamp_ns, wrench=[f[0], f[1], f[2], 0.0, 0.0, f[3]]))
+        if self.cycle.mode != mode:
+            self._publish_mode()
 
-    def _apply_pending(self, q: np.ndarray, stamp_ns: int) -> None:
-        """Swap in new gains or a new mode between cycles; a mode switch is bumpless."""
-        if self.pd.reference is None:
-            self.pd.reset(q)
-        if not self.track.ready:
-            self.track.hold(self.model.forward_kinematics(q), stamp_ns)  # hold at the robot
-        if self.pending_enable is not None:
-            self.enabled, self.pending_enable = self.pending_enable, None
-            if self.enabled:          # bumpless: model and attractor restart at the robot
-                self.track.hold(self.model.forward_kinematics(q), stamp_ns)
-                self.track.override = ForceOverride.none()
-                self.admittance.reset(q)
-                self.pd.reset(q)
-            self.get_logger().info('enabled' if self.enabled else
-                                   'disabled: zero effort until enabled')
-        if self.pending_gains is not None:
-            self.pd.gains, self.pending_gains = self.pending_gains, None
-        if self.pending_admittance is not None:
-            self.admittance.gains, self.pending_admittance = self.pending_admittance, None
-        if self.pending_mode is not None:
-            mode, self.pending_mode = self.pending_mode, None
-            if mode == 'pd':
-                self.pd.reset(q)          # holds q unless the attractor is reachable
-                try:
-                    self.pd.set_target(self._ik(self.track.at(stamp_ns)[0]))
-                except RobotModelError:
-                    pass
-            else:
-                self.admittance.set_mode(mode, q)
-            self.mode = mode
-            self.get_logger().info(f'mode {mode} (bumpless: started from the robot state)')
+    def _publish_mode(self) -> None:
+        self.mode_pub.publish(String(data=self.cycle.mode))
 
     def _republish(self) -> None:
         if self._last_command is not None:
             self.cmd_pub.publish(self._last_command)
 
     def _publish_diagnostics(self) -> None:
-        level = DiagnosticStatus.WARN if self.rejected or self.safe_hold \
-            else DiagnosticStatus.OK
+        c = self.cycle
+        level = DiagnosticStatus.WARN if self.rejected or c.safe_hold else DiagnosticStatus.OK
         publish_diagnostics(self, self.diag_pub, diagnostic_status(
-            self, level=level, message=f'mode {self.mode}', values={
-                'mode': self.mode, 'cycles': self.cycles, 'rejected_inputs': self.rejected,
-                'saturated_cycles': self.saturated_cycles,
-                'distance_clamps': self.distance_clamps, 'wrench_clamps': self.wrench_clamps,
-                'safe_hold': self.safe_hold, 'stale_sensor_cycles': self.stale_cycles,
+            self, level=level, message=f'mode {c.mode}', values={
+                'mode': c.mode, 'cycles': c.cycles, 'rejected_inputs': self.rejected,
+                'saturated_cycles': c.saturated_cycles,
+                'distance_clamps': c.distance_clamps, 'wrench_clamps': c.wrench_clamps,
+                'safe_hold': c.safe_hold, 'stale_sensor_cycles': c.stale_cycles,
                 'force_override': ' '.join('x y z yaw'.split()[i] for i in
-                                           np.flatnonzero(self.track.override.selection)),
-                'enabled': self.enabled, 'late_commands': self.track.late,
-                'target_reached': self.pd.settled}))
+                                           np.flatnonzero(c.track.override.selection)),
+                'enabled': c.enabled, 'late_commands': c.track.late,
+                'target_reached': c.pd.settled}))
 
 
 def main(args=None) -> None:
     """Entry point of the nac_controller executable."""
-    run_node(ControllerNode, args)
+    run_node(ControllerNode, args, name='nac_controller')
 
 
 if __name__ == '__main__':

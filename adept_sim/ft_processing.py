@@ -8,22 +8,17 @@ origin; in the base frame only the axes turn (the SCARA keeps the sensor level).
 from collections import deque
 from dataclasses import dataclass
 import math
-import zlib
 
 import numpy as np
 
-# A stream name per consumer of the common seed, so that sensor noise and (later) task
-# layout draw independent sequences from one `seed` parameter.
-NOISE_STREAM = zlib.crc32(b'ft_sensor/noise')
+from adept_common.seeding import seeded_rng
+
+# The sensor noise's stream of the trial seed (adept_common.seeding).
+NOISE_STREAM = 'ft_sensor/noise'
 
 
 class FtConfigError(ValueError):
     """Sensor processing parameters are invalid."""
-
-
-def seeded_rng(seed: int, stream: int) -> np.random.Generator:
-    """Return the generator of one consumer (`stream`) of the common `seed`."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed), int(stream)]))
 
 
 @dataclass(frozen=True)

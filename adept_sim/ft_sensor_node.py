@@ -12,17 +12,19 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_srvs.srv import Trigger
 
-from adept_nac.fast_cdr import joint_state_layout, wrench_stamped_layout
-from adept_nac.node_common import (accept, describe, diagnostic_status, LOCKSTEP_QOS,
-                                   parse_joint_state, parse_wrench, publish_diagnostics,
-                                   refuse, run_node, StampSync)
-from adept_nac.resources import resolve
-from adept_nac.robot_model import JOINT_NAMES, RobotModel
+from adept_common.frames import BASE_FRAME, SENSOR_FRAME, UNTARED_FRAME
+from adept_common.resources import resolve
+from adept_common.robot import JOINT_NAMES, RobotModel
+from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
+from adept_common.ros.messages import parse_joint_state, parse_wrench
+from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
+                                   refuse, run_node)
+from adept_common.ros.qos import LOCKSTEP_QOS
+from adept_common.stamp_sync import StampSync
 from adept_sim.ft_processing import (FtConfig, FtConfigError, FtProcessor, rotation_z,
                                      wrench_to_base)
 
 IDENTITY6 = np.eye(6).ravel().tolist()
-UNTARED_FRAME = 'untared'
 
 
 class FtSensorNode(Node):
@@ -43,9 +45,9 @@ class FtSensorNode(Node):
                                           '(the tool weight is not a contact force)',
                                           read_only=True))
         p('dt_s', 0.001, describe('sample period (s)', read_only=True, low=1e-4, high=0.01))
-        p('seed', 0, describe('seed of the sensor noise', read_only=True, low=0,
-                              high=2**31 - 1, integer=True))
-        p('sensor_frame', 'jr3_sensor', describe('URDF frame of the sensor', read_only=True))
+        p('seed', 0, describe('the trial seed: draws the sensor noise (its own stream)',
+                              read_only=True, low=0, high=2**31 - 1, integer=True))
+        p('sensor_frame', SENSOR_FRAME, describe('URDF frame of the sensor', read_only=True))
         p('urdf_file', 'urdf/adept_one.urdf', describe('robot description', read_only=True))
         self.processor = FtProcessor(self._config_from({}),
                                      seed=self.get_parameter('seed').value)
@@ -58,10 +60,10 @@ class FtSensorNode(Node):
         self.sync = StampSync(('raw', 'joints'), self._on_step, repeat=self._republish)
         self._last_out = None
         self.tare_pending = self.get_parameter('tare_at_start').value
-        # Lockstep traffic as CDR bytes in fixed layouts (adept_nac.fast_cdr).
-        self.raw_layout = wrench_stamped_layout('jr3_sensor')
+        # Lockstep traffic as CDR bytes in fixed layouts (adept_common.ros.fast_cdr).
+        self.raw_layout = wrench_stamped_layout(SENSOR_FRAME)
         self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
-        self.out_layout = wrench_stamped_layout('base_link')
+        self.out_layout = wrench_stamped_layout(BASE_FRAME)
         # Before the start-up tare the output is zero and says so in its frame id.
         self.untared_layout = wrench_stamped_layout(UNTARED_FRAME)
         self.create_subscription(WrenchStamped, '/ft_sensor/raw', self._on_raw, LOCKSTEP_QOS,
@@ -168,7 +170,7 @@ class FtSensorNode(Node):
 
 def main(args=None) -> None:
     """Entry point of the ft_sensor executable."""
-    run_node(FtSensorNode, args)
+    run_node(FtSensorNode, args, name='ft_sensor')
 
 
 if __name__ == '__main__':

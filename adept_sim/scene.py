@@ -1,17 +1,18 @@
 """The scene as simple shapes (for /scene/markers and renders): robot links and the fixture.
 
 Pure PyBullet queries: every box and cylinder visual of the robot at its link pose, the
-container's boxes, each layer as a translucent box with its hole as a dark cylinder.
+released part, and what the fixture reports of itself (Fixture.shapes).
 """
 
 from dataclasses import dataclass
 
-import numpy as np
 import pybullet as pb
 
-from adept_sim.tasks import LAYER_SIZE_M, LAYER_THICKNESS_M, rotation
+from adept_sim.parts import Box
 
 GEOM_BOX, GEOM_CYLINDER = 3, 4
+PART_RGBA = (0.85, 0.55, 0.2, 1.0)
+ROBOT_RGBA = (0.75, 0.75, 0.78, 1.0)
 
 
 @dataclass(frozen=True)
@@ -27,7 +28,8 @@ class Shape:
     rgba: tuple
 
 
-def _compose(position, orientation, local_position, local_orientation) -> tuple:
+def compose(position, orientation, local_position, local_orientation) -> tuple:
+    """Pose of a local frame given in a frame: (position, xyzw quaternion)."""
     return pb.multiplyTransforms(position, orientation, local_position, local_orientation)
 
 
@@ -45,44 +47,32 @@ def robot_shapes(world) -> list:
             state = pb.getLinkState(world.robot, link, computeForwardKinematics=1,
                                     physicsClientId=c)
             frame = (state[4], state[5])
-        position, orientation = _compose(frame[0], frame[1], visual[5], visual[6])
+        if link == world.part_link and not world.grasped:
+            continue
+        position, orientation = compose(frame[0], frame[1], visual[5], visual[6])
         if geometry == GEOM_BOX:
             kind, scale = 'cube', tuple(dims)
         else:
             kind, scale = 'cylinder', (2 * dims[1], 2 * dims[1], dims[0])
-        part = link == world.part_link
-        rgba = (0.85, 0.55, 0.2, 1.0) if part else (0.75, 0.75, 0.78, 1.0)
+        rgba = PART_RGBA if link == world.part_link else ROBOT_RGBA
         shapes.append(Shape('robot', index, kind, tuple(position), tuple(orientation), scale,
                             rgba))
     if world.free_part is not None:
         position, orientation = world.free_part_pose()
-        radius, length, offset = world._part_cylinder
-        centre, _ = _compose(position, orientation, offset, (0, 0, 0, 1))
-        shapes.append(Shape('part', 0, 'cylinder', tuple(centre), tuple(orientation),
-                            (2 * radius, 2 * radius, length), (0.85, 0.55, 0.2, 1.0)))
+        shapes += part_shapes_at(world.part, position, orientation)
     return shapes
 
 
-def fixture_shapes(world, fixture) -> list:
-    """Return the container's boxes, each layer and its hole."""
-    if fixture is None:
-        return []
-    c = world.client
+def part_shapes_at(part, position, orientation, *, ns: str = 'part') -> list:
+    """Return the shapes of a part whose part frame is at (position, orientation)."""
     shapes = []
-    for index, body in enumerate(fixture.container):
-        visual = pb.getVisualShapeData(body, physicsClientId=c)[0]
-        position, orientation = pb.getBasePositionAndOrientation(body, physicsClientId=c)
-        shapes.append(Shape('container', index, 'cube', tuple(position), tuple(orientation),
-                            tuple(visual[3]), (0.45, 0.45, 0.5, 1.0)))
-    task = fixture.task
-    for i, (x, y, z, yaw) in enumerate(fixture.layer_poses(c), start=1):
-        orientation = tuple(pb.getQuaternionFromEuler((0.0, 0.0, yaw)))
-        shapes.append(Shape('layer', i, 'cube', (x, y, z), orientation,
-                            (LAYER_SIZE_M[0], LAYER_SIZE_M[1], LAYER_THICKNESS_M),
-                            (0.55, 0.75, 0.95, 0.45)))
-        hole = np.array([x, y]) + rotation(yaw) @ np.array(task.hole_offsets[i - 1])
-        diameter = task.hole_diameters[i - 1]
-        shapes.append(Shape('hole', i, 'cylinder', (float(hole[0]), float(hole[1]), z),
-                            orientation, (diameter, diameter, LAYER_THICKNESS_M + 5e-4),
-                            (0.1, 0.15, 0.25, 0.9)))
+    for i, shape in enumerate(part.shapes):
+        if isinstance(shape, Box):
+            local = pb.getQuaternionFromEuler((0.0, 0.0, shape.yaw))
+            kind, scale = 'cube', tuple(2 * v for v in shape.half_extents)
+        else:
+            local = (0.0, 0.0, 0.0, 1.0)
+            kind, scale = 'cylinder', (2 * shape.radius, 2 * shape.radius, shape.length)
+        centre, turn = compose(position, orientation, shape.position, local)
+        shapes.append(Shape(ns, i, kind, tuple(centre), tuple(turn), scale, part.rgba))
     return shapes

@@ -1,11 +1,14 @@
 """adept_sim: the PyBullet AdeptOne as a ROS 2 node.
 
 Publishes /clock, /joint_states and /ft_sensor/raw; applies actuator effort commands from
-/joint_commands. Clock modes (DESIGN.md "Time and execution"):
+/joint_commands through the command gate (adept_sim.gate). Clock modes (DESIGN.md "Time and
+execution"):
 - lockstep: publish the state of step k, wait for the command stamped k, then step. A command
   that does not arrive within lockstep_timeout_s is a miss: the last valid command is held
   for at most command_hold_steps steps, then the safe stop (zero effort, joints braked).
 - realtime: paced to the wall clock by a deadline loop, zero-order hold on the last command.
+The fixture is whichever registered assembly `task` names (adept_common.registry), drawn
+from `seed` with its `<task>.*` variants, rebuilt on /adept_sim/reset.
 """
 
 import json
@@ -15,12 +18,10 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
-import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import DurabilityPolicy, QoSProfile
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -28,23 +29,26 @@ from std_msgs.msg import String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
-from adept_nac.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
-from adept_nac.node_common import (accept, arm_values, describe, diagnostic_status,
-                                   joint_order, LOCKSTEP_QOS, publish_diagnostics, refuse,
-                                   run_node, stamp_to_ns)
-from adept_nac.resources import resolve
-from adept_nac.robot_model import JOINT_NAMES
-from adept_sim.fixtures import build_peg_in_hole
+from adept_common import registry
+from adept_common.frames import BASE_FRAME, SENSOR_FRAME
+from adept_common.params import ParamError
+from adept_common.resources import resolve
+from adept_common.robot import HOME_Q, JOINT_NAMES
+from adept_common.ros.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
+from adept_common.ros.messages import arm_values, joint_order, stamp_to_ns
+from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
+                                   refuse, run_node)
+from adept_common.ros.params import declare_param_set, param_set_values
+from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
+from adept_common.timebase import seconds_to_ns, split_ns
+from adept_sim.fixtures import FixtureError
+from adept_sim.gate import CLOCK_MODES, CommandGate, LOCKSTEP
+from adept_sim.parts import PEG
 from adept_sim.plant import load_plant
-from adept_sim.scene import fixture_shapes, robot_shapes
-from adept_sim.tasks import peg_in_hole_task, TaskError
+from adept_sim.scene import robot_shapes
 from adept_sim.world import AdeptWorld, WorldError
 
-CLOCK_MODES = ('lockstep', 'realtime')
-TASKS = ('', 'peg_in_hole')
-TASK_PARAMETERS = ('task', 'task_seed', 'task_layers', 'task_hole_diameters')
-LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
-HOME = [0.0, math.pi / 2, -0.1, 0.0]
+SEED_LIMIT = 2**31 - 1
 
 
 class SimNode(Node):
@@ -53,7 +57,7 @@ class SimNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__('adept_sim', **kwargs)
         p = self.declare_parameter
-        p('clock_mode', 'lockstep', describe("'lockstep' (deterministic) or 'realtime'"))
+        p('clock_mode', LOCKSTEP, describe("'lockstep' (deterministic) or 'realtime'"))
         p('dt_s', 0.001, describe('control and physics period (s)', read_only=True,
                                   low=1e-4, high=0.01))
         p('substeps', 1, describe('physics sub-steps per period', read_only=True, low=1,
@@ -72,52 +76,48 @@ class SimNode(Node):
                                              integer=True))
         p('plant_file', 'config/plant.yaml', describe('plant ground truth', read_only=True))
         p('urdf_file', 'urdf/adept_one.urdf', describe('robot description', read_only=True))
-        p('initial_joint_positions', HOME, describe('joints at start and reset (rad, rad, m, '
-                                                    'rad)', read_only=True))
-        p('seed', 0, describe('seed of every random choice of the simulation', read_only=True,
-                              low=0, high=2**31 - 1, integer=True))
+        p('initial_joint_positions', list(HOME_Q),
+          describe('joints at start and reset (rad, rad, m, rad)', read_only=True))
+        p('seed', 0, describe('the trial seed: draws the task (its own stream); applied at '
+                              'start and on /adept_sim/reset', low=0, high=SEED_LIMIT,
+                              integer=True))
         p('gui', False, describe('open the PyBullet GUI', read_only=True))
         p('plate', Parameter.Type.DOUBLE_ARRAY,
           describe('a rigid plate to press on: [x, y, top z, half x, half y, half thickness] '
                    '(m, base frame); unset: none', read_only=True))
-        p('task', '', describe("fixture: '' (none) or 'peg_in_hole'; applied at start and on "
-                               '/adept_sim/reset'))
-        p('task_seed', 0, describe('seed of the fixture (hole offsets, layer placement)',
-                                   low=0, high=2**31 - 1, integer=True))
-        p('task_layers', 6, describe('peg_in_hole: number of layers', low=1, high=6,
-                                     integer=True))
-        p('task_hole_diameters', Parameter.Type.DOUBLE_ARRAY,
-          describe('peg_in_hole: hole diameters (m), one for all or one per layer, top '
-                   'first; unset: 58 or 74 mm per layer, drawn from task_seed'))
+        self.tasks = registry.names()
+        p('task', '', describe(f"fixture: '' (none) or one of {', '.join(self.tasks)}; "
+                               'applied at start and on /adept_sim/reset'))
+        self.fixture_specs = {name: registry.fixture(name) for name in self.tasks}
+        for name, spec in self.fixture_specs.items():
+            declare_param_set(self, f'{name}.', spec.params,
+                              context=f'{name} fixture (applied at the next reset)')
         p('markers_period_steps', 33, describe('publish /scene/markers every N steps (33: '
                                                'about 30 Hz of sim time; 0: never)', low=0,
                                                high=100000, integer=True))
         p('diagnostics_period_s', 1.0, describe('wall period of /diagnostics', read_only=True,
                                                 low=0.05, high=60.0))
-        self.clock_mode = self.get_parameter('clock_mode').value
-        if self.clock_mode not in CLOCK_MODES:
-            raise ValueError(f"clock_mode must be one of {CLOCK_MODES}, got '{self.clock_mode}'")
+        clock_mode = self.get_parameter('clock_mode').value
+        if clock_mode not in CLOCK_MODES:
+            raise ValueError(f"clock_mode must be one of {', '.join(CLOCK_MODES)}; got "
+                             f"'{clock_mode}'")
+        self.gate = CommandGate(hold_steps=self.get_parameter('command_hold_steps').value,
+                                clock_mode=clock_mode)
         self.timeout_s = self.get_parameter('lockstep_timeout_s').value
-        self.hold_steps = self.get_parameter('command_hold_steps').value
         self.clock_period = self.get_parameter('clock_period_steps').value
         self.initial_q = np.array(self.get_parameter('initial_joint_positions').value, float)
         if self.initial_q.shape != (4,):
             raise ValueError('initial_joint_positions needs 4 values')
-        self.world = AdeptWorld(resolve(self.get_parameter('urdf_file').value),
-                                load_plant(resolve(self.get_parameter('plant_file').value)),
-                                dt_s=self.get_parameter('dt_s').value,
-                                substeps=self.get_parameter('substeps').value,
-                                solver_iterations=self.get_parameter('solver_iterations').value,
-                                gui=self.get_parameter('gui').value)
-        self.world.reset(self.initial_q)
-        self._add_plate()
+        self.urdf = resolve(self.get_parameter('urdf_file').value)
+        self.plant = load_plant(resolve(self.get_parameter('plant_file').value))
+        self.world = None
         self.fixture = None
         self.task = self._task_from({})
         self.task_pub = self.create_publisher(String, '/scene/task', LATCHED_QOS)
         self.markers_pub = self.create_publisher(MarkerArray, '/scene/markers', 10)
         self.markers_period = self.get_parameter('markers_period_steps').value
         self._build_fixture()
-        self.dt_ns = int(round(self.get_parameter('dt_s').value * 1e9))
+        self.dt_ns = seconds_to_ns(self.get_parameter('dt_s').value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.clock_pub = self.create_publisher(Clock, '/clock', LOCKSTEP_QOS)
@@ -131,24 +131,32 @@ class SimNode(Node):
         self.create_service(SetBool, '/adept_sim/rcc_lock', self._on_rcc_lock)
         self.create_timer(self.get_parameter('diagnostics_period_s').value,
                           self._publish_diagnostics)
-
-        self.held = np.zeros(4)          # last valid command
-        self.fresh = False               # a valid command arrived for the current step
-        self.controller_seen = False
-        self.held_steps = 0              # consecutive steps without a fresh command
-        self.safe_stop = False
-        self.misses = 0
-        self.late = 0
-        self.rejected = 0
         self.waiting_since = time.monotonic()
         self.rate_mark = (time.monotonic(), 0)
         self.steps_per_s = 0.0
-        # Lockstep traffic travels as CDR bytes in fixed layouts (adept_nac.fast_cdr).
+        # Lockstep traffic travels as CDR bytes in fixed layouts (adept_common.ros.fast_cdr).
         self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
-        self.raw_layout = wrench_stamped_layout('jr3_sensor')
+        self.raw_layout = wrench_stamped_layout(SENSOR_FRAME)
         self.clock_layout = clock_layout()
         self.command_layout = joint_state_layout(JOINT_NAMES, position=0, velocity=0, effort=4)
         self._publish_state()
+
+    @property
+    def clock_mode(self) -> str:
+        """The gate's clock mode (lockstep or realtime)."""
+        return self.gate.clock_mode
+
+    def _new_world(self, part) -> None:
+        """(Re)create the world with this part in the gripper (a part change reloads it)."""
+        if self.world is not None:
+            self.world.close()
+        self.world = AdeptWorld(self.urdf, self.plant, part=part,
+                                dt_s=self.get_parameter('dt_s').value,
+                                substeps=self.get_parameter('substeps').value,
+                                solver_iterations=self.get_parameter('solver_iterations').value,
+                                gui=self.get_parameter('gui').value)
+        self.world.reset(self.initial_q)
+        self._add_plate()
 
     def _add_plate(self) -> None:
         try:
@@ -164,71 +172,77 @@ class SimNode(Node):
 
     def _task_from(self, overrides: dict):
         """Return the task the parameters (with overrides) describe, or None."""
-        values = {}
-        for name in TASK_PARAMETERS:
-            if name in overrides:
-                values[name] = overrides[name]
-                continue
-            try:
-                values[name] = self.get_parameter(name).value
-            except ParameterUninitializedException:
-                values[name] = None
-        if values['task'] not in TASKS:
-            raise TaskError(f"task must be one of {TASKS}; got '{values['task']}'")
-        if not values['task']:
+        name = overrides.get('task', self.get_parameter('task').value)
+        if name not in ('',) + self.tasks:
+            raise FixtureError(f"task must be '' or one of {', '.join(self.tasks)}; got "
+                               f"'{name}'")
+        if not name:
             return None
-        diameters = values['task_hole_diameters']
-        return peg_in_hole_task(int(values['task_seed']), layers=int(values['task_layers']),
-                                hole_diameters=list(diameters) if diameters else None)
+        spec = self.fixture_specs[name]
+        values = param_set_values(self, f'{name}.', spec.params, overrides)
+        seed = int(overrides.get('seed', self.get_parameter('seed').value))
+        try:
+            return spec.task(seed, **values)
+        except ParamError as error:
+            raise FixtureError(f'{name}: {error}') from None
 
     def _build_fixture(self) -> None:
         """Build the task's fixture anew and publish its description on /scene/task."""
+        part = self.fixture_specs[self.task.name].part if self.task is not None else PEG
+        if self.world is None or self.world.part != part:
+            self.fixture = None
+            self._new_world(part)
         if self.fixture is not None:
             self.fixture.remove(self.world.client)
             self.fixture = None
         if self.task is not None:
-            self.fixture = build_peg_in_hole(self.world, self.task)
+            self.fixture = self.fixture_specs[self.task.name].build(self.world, self.task)
             self.get_logger().info(f'fixture {self.task.name}: seed {self.task.seed}, '
-                                   f'{self.task.layers} layers, holes '
-                                   f'{[round(d * 1e3) for d in self.task.hole_diameters]} mm')
+                                   f'{self.task.describe()}')
         self.task_pub.publish(String(data=self.task.to_json() if self.task is not None
                                      else json.dumps({'name': ''})))
 
     # --- parameters --------------------------------------------------------------------
     def _on_set_parameters(self, params) -> object:
-        overrides = {p.name: p.value for p in params if p.name in TASK_PARAMETERS}
-        if overrides:
+        overrides = {p.name: p.value for p in params}
+        if any(name in ('task', 'seed') or name.split('.')[0] in self.tasks
+               for name in overrides):
             try:
                 self._task_from(overrides)
-            except TaskError as error:
+            except FixtureError as error:
                 return refuse(str(error))
-        for param in params:
-            if param.name == 'clock_mode' and param.value not in CLOCK_MODES:
-                return refuse(f"clock_mode must be one of {', '.join(CLOCK_MODES)}; "
-                              f"got '{param.value}'")
-        for param in params:
-            if param.name == 'clock_mode':
-                self.clock_mode = param.value
-            elif param.name == 'lockstep_timeout_s':
-                self.timeout_s = param.value
-            elif param.name == 'command_hold_steps':
-                self.hold_steps = param.value
-            elif param.name == 'clock_period_steps':
-                self.clock_period = param.value
-            elif param.name == 'markers_period_steps':
-                self.markers_period = param.value
+        if 'clock_mode' in overrides and overrides['clock_mode'] not in CLOCK_MODES:
+            return refuse(f"clock_mode must be one of {', '.join(CLOCK_MODES)}; "
+                          f"got '{overrides['clock_mode']}'")
+        for name, value in overrides.items():
+            if name == 'clock_mode':
+                self.gate.clock_mode = value
+            elif name == 'lockstep_timeout_s':
+                self.timeout_s = value
+            elif name == 'command_hold_steps':
+                self.gate.hold_steps = value
+            elif name == 'clock_period_steps':
+                self.clock_period = value
+            elif name == 'markers_period_steps':
+                self.markers_period = value
         return accept()
 
     # --- commands ----------------------------------------------------------------------
     def _reject(self, reason: str) -> None:
-        self.rejected += 1
-        self.get_logger().warning(f'rejected command: {reason} ({self.rejected} so far)',
+        count = self.gate.reject()
+        self.get_logger().warning(f'rejected command: {reason} ({count} so far)',
                                   throttle_duration_sec=1.0)
 
-    def _validate(self, msg: JointState):
+    def _validate(self, data: bytes):
+        """(stamp, command) of a command in any layout, or None (rejected with the reason)."""
+        try:
+            msg = deserialize_message(data, JointState)
+        except Exception:                          # noqa: B902 - malformed bytes
+            self._reject('not a JointState')
+            return None
         command = arm_values(msg.name, msg.effort)
         if command is not None:
-            return command
+            return stamp_to_ns(msg.header.stamp), command
         if len(msg.effort) != len(JOINT_NAMES):
             self._reject(f'{len(msg.effort)} efforts, need {len(JOINT_NAMES)}')
         elif joint_order(tuple(msg.name)) is None:
@@ -242,44 +256,29 @@ class SimNode(Node):
         if fast is not None and np.isfinite(fast[1]['effort']).all():
             stamp, command = fast[0], fast[1]['effort'].copy()
         else:                           # another layout, or bad: the full check with reasons
-            msg = deserialize_message(data, JointState)
-            command = self._validate(msg)
-            if command is None:
+            checked = self._validate(data)
+            if checked is None:
                 return
-            stamp = stamp_to_ns(msg.header.stamp)
-        self.controller_seen = True
+            stamp, command = checked
         now = self.world.step_count * self.dt_ns
-        if self.clock_mode == 'lockstep':
-            if stamp < now:
-                self.late += 1          # the answer to a step already taken after a miss
-                return
-            if stamp > now:
-                self._reject(f'command stamped {stamp} ns, ahead of sim time {now} ns')
-                return
-            self.held = command
-            self.fresh = True
+        verdict = self.gate.offer(stamp, now, command)
+        if verdict == 'ahead':
+            self.get_logger().warning(f'rejected command: stamped {stamp} ns, ahead of sim '
+                                      f'time {now} ns', throttle_duration_sec=1.0)
+        elif verdict == 'fresh' and self.clock_mode == LOCKSTEP:
             self._advance()
-        else:
-            self.held = command
-            self.fresh = True
 
     def _advance(self) -> None:
-        """Step the world with the fresh or held command (or braked), publish step k+1."""
-        if self.fresh:
-            self.held_steps = 0
-            if self.safe_stop:
-                self.safe_stop = False
-                self.world.set_brake(False)
-                self.get_logger().info('commands are back: safe stop released')
-        else:
-            self.held_steps += 1
-            if self.held_steps > self.hold_steps and not self.safe_stop:
-                self.safe_stop = True
-                self.world.set_brake(True)
-                self.get_logger().error(f'no command for {self.held_steps} steps: safe stop '
-                                        '(zero effort, joints braked)')
-        self.world.step(self.held)
-        self.fresh = False
+        """Step the world with the gate's command (or braked), publish step k+1."""
+        command, change = self.gate.take()
+        if change == 'release':
+            self.world.set_brake(False)
+            self.get_logger().info('commands are back: safe stop released')
+        elif change == 'stop':
+            self.world.set_brake(True)
+            self.get_logger().error(f'no command for {self.gate.held_steps} steps: safe stop '
+                                    '(zero effort, joints braked)')
+        self.world.step(command)
         self._publish_state()
 
     def _publish_state(self) -> None:
@@ -298,10 +297,13 @@ class SimNode(Node):
     def _publish_markers(self, stamp_ns: int) -> None:
         """Robot links and fixture parts as simple shapes, frame base_link (RViz, Foxglove)."""
         array = MarkerArray()
-        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-        for shape in robot_shapes(self.world) + fixture_shapes(self.world, self.fixture):
+        sec, nanosec = split_ns(stamp_ns)
+        shapes = robot_shapes(self.world)
+        if self.fixture is not None:
+            shapes += self.fixture.shapes(self.world.client)
+        for shape in shapes:
             marker = Marker()
-            marker.header.frame_id = 'base_link'
+            marker.header.frame_id = BASE_FRAME
             marker.header.stamp.sec, marker.header.stamp.nanosec = sec, nanosec
             marker.ns, marker.id = shape.ns, shape.id
             marker.type = Marker.CUBE if shape.kind == 'cube' else Marker.CYLINDER
@@ -317,28 +319,28 @@ class SimNode(Node):
         self.markers_pub.publish(array)
 
     # --- execution ---------------------------------------------------------------------
-    def spin(self, executor) -> None:
+    def spin(self, executor, keep_running) -> None:
         """Run the node's clock: lockstep waits with timeouts, realtime a deadline loop."""
-        deadline = time.monotonic() + self.world.dt_s
         try:
-            self._spin_loop(executor, deadline)
+            self._spin_loop(executor, keep_running)
         except RCLError:
-            if rclpy.ok():
+            if keep_running():
                 raise           # a real failure; at shutdown the context is gone
 
-    def _spin_loop(self, executor, deadline: float) -> None:
-        while rclpy.ok():
-            if self.clock_mode == 'lockstep':
+    def _spin_loop(self, executor, keep_running) -> None:
+        deadline = time.monotonic() + self.world.dt_s
+        while keep_running():
+            if self.clock_mode == LOCKSTEP:
                 remaining = self.waiting_since + self.timeout_s - time.monotonic()
                 if remaining > 0.0:
-                    executor.spin_once(timeout_sec=remaining)
+                    executor.spin_once(timeout_sec=min(remaining, 0.1))
                     continue
-                if self.controller_seen:
-                    self.misses += 1
+                if self.gate.controller_seen:
+                    self.gate.miss()
                     self.get_logger().warning(f'lockstep: no command for step '
                                               f'{self.world.step_count} within '
-                                              f'{self.timeout_s} s ({self.misses} misses)',
-                                              throttle_duration_sec=1.0)
+                                              f'{self.timeout_s} s ({self.gate.misses} '
+                                              'misses)', throttle_duration_sec=1.0)
                     self._advance()
                 else:
                     self._publish_state()   # nobody answers yet: offer step k again
@@ -348,8 +350,7 @@ class SimNode(Node):
                 if remaining > 0.0:
                     executor.spin_once(timeout_sec=remaining)
                     continue
-                if not self.fresh and self.controller_seen:
-                    self.late += 1
+                self.gate.realtime_tick()
                 self._advance()
                 deadline += self.world.dt_s
                 if time.monotonic() - deadline > 0.1:   # far behind: do not try to catch up
@@ -359,15 +360,13 @@ class SimNode(Node):
     def _on_reset(self, request, response):
         try:
             self.task = self._task_from({})
-        except TaskError as error:             # validated on set: should not happen
+        except FixtureError as error:             # validated on set: should not happen
             response.success = False
             response.message = str(error)
             return response
         self.world.reset(self.initial_q)
         self._build_fixture()
-        self.held = np.zeros(4)
-        self.safe_stop = False
-        self.held_steps = 0
+        self.gate.reset()
         response.success = True
         response.message = 'world reset to the initial joint positions, sim time 0' + (
             f', fixture {self.task.name} seed {self.task.seed} rebuilt' if self.task else '')
@@ -400,11 +399,12 @@ class SimNode(Node):
         if now > mark_time:
             self.steps_per_s = (self.world.step_count - mark_steps) / (now - mark_time)
         self.rate_mark = (now, self.world.step_count)
-        if self.safe_stop:
+        gate = self.gate
+        if gate.safe_stop:
             level, message = DiagnosticStatus.ERROR, 'safe stop: no valid commands'
-        elif not self.controller_seen:
+        elif not gate.controller_seen:
             level, message = DiagnosticStatus.WARN, 'waiting for a controller'
-        elif self.misses or self.rejected:
+        elif gate.misses or gate.rejected:
             level, message = DiagnosticStatus.WARN, 'running; commands missed or rejected'
         else:
             level, message = DiagnosticStatus.OK, 'running'
@@ -415,22 +415,26 @@ class SimNode(Node):
                                 'sim_time_s': f'{self.world.time_s:.3f}',
                                 'steps_per_s': f'{self.steps_per_s:.1f}',
                                 'real_time_factor': f'{self.steps_per_s * self.world.dt_s:.3f}',
-                                'misses': self.misses,
-                                'late_commands': self.late,
-                                'rejected_commands': self.rejected,
-                                'safe_stop': self.safe_stop,
+                                'misses': gate.misses,
+                                'late_commands': gate.late,
+                                'rejected_commands': gate.rejected,
+                                'safe_stop': gate.safe_stop,
                                 'rcc_locked': self.world.rcc_locked,
-                                'part_grasped': self.world.grasped}))
+                                'part_grasped': self.world.grasped,
+                                'task': self.task.name if self.task else '',
+                                'seed': self.task.seed if self.task else ''}))
 
     def destroy_node(self) -> None:
         """Close the world with the node."""
-        self.world.close()
+        if self.world is not None:
+            self.world.close()
         super().destroy_node()
 
 
 def main(args=None) -> None:
     """Entry point of the adept_sim executable."""
-    run_node(SimNode, args, spin=lambda node, executor: node.spin(executor))
+    run_node(SimNode, args, spin=lambda node, executor, keep: node.spin(executor, keep),
+             name='adept_sim')
 
 
 if __name__ == '__main__':

@@ -8,13 +8,15 @@ here, as the real robot applies them to a torque command.
 
 from dataclasses import dataclass
 import math
+import os
 from pathlib import Path
-import xml.etree.ElementTree as ET
+import tempfile
 
 import numpy as np
 import pybullet as pb
 
-from adept_nac.robot_model import JOINT_NAMES, parse_transmission
+from adept_common.robot import HOME_Q, JOINT_NAMES, parse_transmission
+from adept_sim.parts import Box, Part, PEG, urdf_with_part
 from adept_sim.plant import PlantParams
 
 GRAVITY_M_S2 = 9.81
@@ -43,32 +45,18 @@ class ArmState:
     velocity: np.ndarray
 
 
-def part_cylinder(urdf_xml: str, link: str = 'part') -> tuple:
-    """(radius m, length m, centre in the link frame) of a link's cylinder collision."""
-    for element in ET.fromstring(urdf_xml).findall('link'):
-        if element.get('name') != link:
-            continue
-        collision = element.find('collision')
-        cylinder = collision.find('geometry/cylinder') if collision is not None else None
-        if cylinder is None:
-            break
-        origin = collision.find('origin')
-        centre = [float(v) for v in origin.get('xyz', '0 0 0').split()] if origin is not None \
-            else [0.0, 0.0, 0.0]
-        return float(cylinder.get('radius')), float(cylinder.get('length')), centre
-    raise WorldError(f"link '{link}' has no cylinder collision in the URDF")
-
-
 class AdeptWorld:
     """PyBullet simulation of the AdeptOne with the thesis' end-effector stack."""
 
-    def __init__(self, urdf_path: Path, plant: PlantParams, *, dt_s: float = 1e-3,
-                 substeps: int = 1, solver_iterations: int = 100, gui: bool = False) -> None:
+    def __init__(self, urdf_path: Path, plant: PlantParams, *, part: Part = PEG,
+                 dt_s: float = 1e-3, substeps: int = 1, solver_iterations: int = 100,
+                 gui: bool = False) -> None:
         if not (dt_s > 0.0 and math.isfinite(dt_s)):
             raise WorldError(f'dt_s must be positive, got {dt_s}')
         if substeps < 1:
             raise WorldError(f'substeps must be >= 1, got {substeps}')
         self.plant = plant
+        self.part = part
         self.dt_s = float(dt_s)
         self.substeps = int(substeps)
         urdf_path = Path(urdf_path)
@@ -85,11 +73,7 @@ class AdeptWorld:
                                      physicsClientId=c)
         plane = pb.createCollisionShape(pb.GEOM_PLANE, physicsClientId=c)
         self.floor = pb.createMultiBody(0.0, plane, physicsClientId=c)
-        self.robot = pb.loadURDF(str(urdf_path), useFixedBase=True,
-                                 flags=pb.URDF_USE_INERTIA_FROM_FILE
-                                 | pb.URDF_USE_IMPLICIT_CYLINDER, physicsClientId=c)
-        # PyBullet's shape data do not give a URDF cylinder's size: read the peg's.
-        self._part_cylinder = part_cylinder(urdf_path.read_text())
+        self.robot = self._load_robot(urdf_path.read_text(), part)
         self.joint_index = {}
         self.link_index = {}
         for i in range(pb.getNumJoints(self.robot, physicsClientId=c)):
@@ -114,7 +98,9 @@ class AdeptWorld:
         self.part_link = self.link_index['part']
         self.tcp_link = self.link_index['tcp']
         self._part_dynamics = pb.getDynamicsInfo(self.robot, self.part_link, physicsClientId=c)
-        self._part_friction = self._part_dynamics[1]
+        self._part_friction = part.friction
+        pb.changeDynamics(self.robot, self.part_link, lateralFriction=part.friction,
+                          physicsClientId=c)
         moving_mass = sum(pb.getDynamicsInfo(self.robot, i, physicsClientId=c)[0]
                           for i in self._links_below(self.arm[2]))
         # The counterbalance makes the J3 gravity load the plant's value (thesis: 51 N).
@@ -137,6 +123,18 @@ class AdeptWorld:
         self.last_output = np.zeros(4)
         self.reset()
 
+    def _load_robot(self, urdf_xml: str, part: Part) -> int:
+        """Load the robot description with `part` as its part link (a temporary URDF)."""
+        handle, path = tempfile.mkstemp(prefix='fga_robot_', suffix='.urdf')
+        try:
+            with os.fdopen(handle, 'w') as f:
+                f.write(urdf_with_part(urdf_xml, part))
+            return pb.loadURDF(path, useFixedBase=True,
+                               flags=pb.URDF_USE_INERTIA_FROM_FILE
+                               | pb.URDF_USE_IMPLICIT_CYLINDER, physicsClientId=self.client)
+        finally:
+            os.unlink(path)
+
     def _links_below(self, joint: int) -> list:
         below = [joint]
         for i in range(pb.getNumJoints(self.robot, physicsClientId=self.client)):
@@ -154,7 +152,7 @@ class AdeptWorld:
     def reset(self, q: np.ndarray = None) -> None:
         """Put the arm at rest at q (default: the home pose), the part grasped."""
         c = self.client
-        q = np.array([0.0, math.pi / 2, -0.1, 0.0] if q is None else q, dtype=float)
+        q = np.array(HOME_Q if q is None else q, dtype=float)
         if q.shape != (4,) or not np.all(np.isfinite(q)):
             raise WorldError('reset needs four finite joint positions')
         for index, value in zip(self.arm, q):
@@ -307,12 +305,8 @@ class AdeptWorld:
         position, orientation = self.link_pose('part')
         state = pb.getLinkState(self.robot, self.part_link, computeLinkVelocity=1,
                                 physicsClientId=c)
-        radius, length, offset = self._part_cylinder
+        collision, visual = part_shapes(self.client, self.part)
         inertial = np.array(self._part_dynamics[3])
-        collision = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=radius, height=length,
-                                            collisionFramePosition=offset, physicsClientId=c)
-        visual = pb.createVisualShape(pb.GEOM_CYLINDER, radius=radius, length=length,
-                                      visualFramePosition=offset, physicsClientId=c)
         mass = self._part_dynamics[0]
         self.free_part = pb.createMultiBody(
             mass, collision, visual, basePosition=position, baseOrientation=orientation,
@@ -364,10 +358,15 @@ class AdeptWorld:
         self.grasped = True
 
     # --- scene -------------------------------------------------------------------------
-    def set_part_collision(self, group: int, mask: int, *, lateral_friction: float) -> None:
-        """Set what the part collides with (Bullet group and mask bits) and its friction."""
+    def set_part_collision(self, group: int, mask: int, *,
+                           lateral_friction: float = None) -> None:
+        """Set what the part collides with (Bullet group and mask bits) and its friction.
+
+        lateral_friction: None keeps the part's own.
+        """
         self.part_collision = (int(group), int(mask))
-        self._part_friction = float(lateral_friction)
+        if lateral_friction is not None:
+            self._part_friction = float(lateral_friction)
         c = self.client
         pb.changeDynamics(self.robot, self.part_link, lateralFriction=self._part_friction,
                           physicsClientId=c)
@@ -389,3 +388,35 @@ class AdeptWorld:
                                   physicsClientId=c)
         pb.changeDynamics(body, -1, lateralFriction=lateral_friction, physicsClientId=c)
         return body
+
+
+def part_shapes(client: int, part: Part) -> tuple:
+    """(collision shape, visual shape) of a part as a free body, in its part frame."""
+    boxes = [isinstance(shape, Box) for shape in part.shapes]
+    if len(part.shapes) == 1 and not boxes[0]:
+        shape = part.shapes[0]
+        collision = pb.createCollisionShape(pb.GEOM_CYLINDER, radius=shape.radius,
+                                            height=shape.length,
+                                            collisionFramePosition=shape.position,
+                                            physicsClientId=client)
+        visual = pb.createVisualShape(pb.GEOM_CYLINDER, radius=shape.radius,
+                                      length=shape.length, visualFramePosition=shape.position,
+                                      rgbaColor=part.rgba, physicsClientId=client)
+        return collision, visual
+    kinds = [pb.GEOM_BOX if box else pb.GEOM_CYLINDER for box in boxes]
+    halves = [list(s.half_extents) if box else [0.0, 0.0, 0.0]
+              for s, box in zip(part.shapes, boxes)]
+    radii = [0.0 if box else s.radius for s, box in zip(part.shapes, boxes)]
+    lengths = [0.0 if box else s.length for s, box in zip(part.shapes, boxes)]
+    positions = [list(s.position) for s in part.shapes]
+    orientations = [list(pb.getQuaternionFromEuler((0.0, 0.0, s.yaw if box else 0.0)))
+                    for s, box in zip(part.shapes, boxes)]
+    collision = pb.createCollisionShapeArray(
+        shapeTypes=kinds, halfExtents=halves, radii=radii, lengths=lengths,
+        collisionFramePositions=positions, collisionFrameOrientations=orientations,
+        physicsClientId=client)
+    visual = pb.createVisualShapeArray(
+        shapeTypes=kinds, halfExtents=halves, radii=radii, lengths=lengths,
+        visualFramePositions=positions, visualFrameOrientations=orientations,
+        rgbaColors=[list(part.rgba)] * len(kinds), physicsClientId=client)
+    return collision, visual

@@ -2,7 +2,7 @@
 
 Pure Python (no rclpy): the assembly_supervisor node and the offline runner both use it.
 The result is one JSON-ready dict of the same shape for every assembly: task, seed,
-controller, strategy, success, outcome, reason, total_time_s (sim time), figures.
+controller, rcc, strategy, success, outcome, reason, total_time_s (sim time), figures.
 """
 
 import math
@@ -16,9 +16,9 @@ class AssemblyRun:
     """Drive an automaton tick by tick and build its result."""
 
     def __init__(self, automaton: Automaton, *, task: str, seed: int, controller: str,
-                 strategy: str, figures=None) -> None:
+                 strategy: str, rcc: str = 'locked', figures=None) -> None:
         self.automaton = automaton
-        self.meta = {'task': task, 'seed': int(seed), 'controller': controller,
+        self.meta = {'task': task, 'seed': int(seed), 'controller': controller, 'rcc': rcc,
                      'strategy': strategy}
         self.figures_for = figures          # automaton -> dict of task figures
         self.t0 = None
@@ -54,8 +54,7 @@ class AssemblyRun:
 
     def fail(self, reason: str) -> None:
         """Stop with outcome 'failed' (e.g. the graph broke down mid-run)."""
-        if not self.automaton.finished:
-            self.automaton._finish('failed', reason)
+        self.automaton.fail(reason)
 
     def result(self) -> dict:
         """Return the result object (outcome None while running)."""
@@ -75,20 +74,3 @@ class AssemblyRun:
     def hold(sense: Sense) -> Command:
         """Return the command before a run starts or after it ended: hold at the robot."""
         return Command(pose=np.array(sense.pose, float))
-
-
-def peg_figures(automaton: Automaton) -> dict:
-    """Peg-in-hole figures: search time per layer, boundary location, false events."""
-    memory = automaton.memory
-    per_layer = {}
-    for name, seconds in automaton.time_in.items():
-        if name.startswith('S') and name[1:].isdigit():
-            per_layer[name[1:]] = round(seconds, 3)
-    boundary = sum(v for k, v in automaton.time_in_leaf.items()
-                   if k.endswith('/boundary_location'))
-    return {'search_time_per_layer_s': per_layer,
-            'boundary_location_s': round(boundary, 3),
-            'false_events_recovered': int(memory.get('false_events', 0)),
-            'holes_aligned_events': int(memory.get('aligned_events', 0)),
-            'found_hole_events': int(memory.get('found_holes', 0)),
-            'layer_reached': memory.get('layer')}

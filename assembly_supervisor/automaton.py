@@ -87,14 +87,30 @@ class Context:
 class Behaviour(ABC):
     """A continuous control law for one state: start() on entry, then tick() every cycle.
 
-    `status` is None while running and a short word when the behaviour has finished
-    ('arrived', 'located', 'exhausted', ...), which guards may test.
+    `status` is None while running and one of the behaviour's declared STATUSES when it has
+    finished ('arrived', 'located', 'exhausted', ...); transitions declared with a status
+    fire on it, and the automaton checks at load time that the state's behaviour declares
+    that status. Setting an undeclared status is an error.
     """
 
+    STATUSES: tuple = ()
+
     def __init__(self) -> None:
-        self.status = None
+        self._status = None
         self.hold = None               # the robot's pose on entry
         self.t0 = 0.0                  # sim time of entry
+
+    @property
+    def status(self) -> Optional[str]:
+        """None while running, else the declared status the behaviour finished with."""
+        return self._status
+
+    @status.setter
+    def status(self, value: Optional[str]) -> None:
+        if value is not None and value not in self.STATUSES:
+            raise AutomatonError(f"{type(self).__name__} has no status '{value}' (declared: "
+                                 f"{', '.join(self.STATUSES) or 'none'})")
+        self._status = value
 
     def start(self, ctx: Context) -> None:
         """Enter the state: note the robot's pose and the time."""
@@ -113,14 +129,29 @@ class Transition:
 
     targets lists every state the transition may lead to (validated); choose picks one at
     run time (default: the only one). values(ctx) adds guard figures to the event record.
+    status: the transition fires when the state's behaviour finishes with this declared
+    status (and guard, if given, holds too); see on_status.
     """
 
     event: str
-    guard: Callable
+    guard: Optional[Callable]
     targets: tuple
     action: Optional[Callable] = None
     choose: Optional[Callable] = None
     values: Optional[Callable] = None
+    status: Optional[str] = None
+
+    def holds(self, state: 'State', ctx: 'Context') -> bool:
+        """Whether the transition fires now from `state`."""
+        if self.status is not None and state.behaviour.status != self.status:
+            return False
+        return self.guard is None or bool(self.guard(ctx))
+
+
+def on_status(status: str, targets: tuple, *, event: str = None, **kwargs) -> Transition:
+    """Return a transition taken when the state's behaviour finishes with `status` (validated)."""
+    return Transition(event or status, kwargs.pop('guard', None), tuple(targets),
+                      status=status, **kwargs)
 
 
 @dataclass
@@ -163,7 +194,9 @@ class Automaton:
     def __init__(self, name: str, states: list, initial: str, outcomes: tuple, *,
                  params: dict = None, timeout_s: float = None) -> None:
         self.name = name
-        self.outcomes = tuple(outcomes)
+        # Every automaton can be aborted, and can fail (timeouts, a broken graph).
+        self.outcomes = tuple(outcomes) + tuple(o for o in ('aborted', 'failed')
+                                                if o not in outcomes)
         self.timeout_s = timeout_s
         self.top = {}
         self.parent = {}
@@ -233,6 +266,16 @@ class Automaton:
                 if not transition.targets:
                     raise AutomatonError(f"{self.name}: transition '{transition.event}' of "
                                          f"'{full}' has no target")
+                if transition.guard is None and transition.status is None:
+                    raise AutomatonError(f"{self.name}: transition '{transition.event}' of "
+                                         f"'{full}' has neither a guard nor a status")
+                if transition.status is not None:
+                    statuses = state.behaviour.STATUSES if state.behaviour is not None else ()
+                    if transition.status not in statuses:
+                        raise AutomatonError(
+                            f"{self.name}: transition '{transition.event}' of '{full}' waits "
+                            f"for status '{transition.status}', which its behaviour does not "
+                            f"declare (declared: {', '.join(statuses) or 'none'})")
                 for target in transition.targets:
                     self._resolve(state, target)
         # Reachability from the initial state through transitions and composite entries.
@@ -312,10 +355,17 @@ class Automaton:
         self.outcome = outcome
         self.reason = reason
 
-    def abort(self, reason: str = 'aborted on request') -> None:
-        """Stop at once with outcome 'aborted' (if declared, else 'failed')."""
+    def fail(self, reason: str, outcome: str = 'failed') -> None:
+        """End at once with a declared outcome (default 'failed') and the reason."""
+        if outcome not in self.outcomes:
+            raise AutomatonError(f"{self.name}: undeclared outcome '{outcome}'")
         if not self.finished:
-            self._finish('aborted' if 'aborted' in self.outcomes else 'failed', reason)
+            self._finish(outcome, reason)
+
+    def abort(self, reason: str = 'aborted on request') -> None:
+        """Stop at once with outcome 'aborted'."""
+        if not self.finished:
+            self._finish('aborted', reason)
 
     def tick(self, sense: Sense) -> tuple:
         """One cycle: check events, take at most one transition, run the behaviour.
@@ -365,7 +415,7 @@ class Automaton:
         ctx = self.ctx
         for state in self.path:                 # outer states first (StateCharts)
             for transition in state.transitions:
-                if not transition.guard(ctx):
+                if not transition.holds(state, ctx):
                     continue
                 values = self._values(transition)
                 source = self.state_name

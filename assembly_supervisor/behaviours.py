@@ -73,6 +73,8 @@ class GoTo(Pressing):
     target(ctx) gives the xy; status 'arrived' when the attractor gets there.
     """
 
+    STATUSES = ('arrived',)
+
     def __init__(self, target, *, speed_m_s: float, force_n: float, established_n: float,
                  low_n: float) -> None:
         super().__init__(force_n, established_n)
@@ -205,6 +207,8 @@ class PathSearch(Pressing):
     status 'exhausted' when the path has covered its range.
     """
 
+    STATUSES = ('exhausted',)
+
     def __init__(self, path_for, *, speed_m_s, force_n: float, established_n: float,
                  low_n: float, memory_key: str = 'search') -> None:
         super().__init__(force_n, established_n)
@@ -259,6 +263,8 @@ class BoundaryLocation(Behaviour):
     the four. status 'located' (memory['boundaries'], memory['centre']) or 'failed' when a
     drag travels max_travel_m without meeting a wall.
     """
+
+    STATUSES = ('located', 'failed')
 
     DIRECTIONS = ((1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0))
 
@@ -326,6 +332,8 @@ class RotationalSearch(Pressing):
     z moment passes moment_limit_nm (a stop, as in layer identification).
     """
 
+    STATUSES = ('exhausted', 'blocked')
+
     def __init__(self, *, amplitude_rad: float, rate_rad_s: float, sweeps: int,
                  force_n: float, established_n: float, moment_limit_nm: float) -> None:
         super().__init__(force_n, established_n)
@@ -360,6 +368,8 @@ class Retract(Behaviour):
 
     delay_s: hold still that long first; gripper: the gripper command sent throughout.
     """
+
+    STATUSES = ('arrived',)
 
     def __init__(self, *, height_m: float, speed_m_s: float, delay_s: float = 0.0,
                  gripper=None) -> None:
@@ -405,6 +415,8 @@ class Hold(Behaviour):
 
 class Approach(Behaviour):
     """Travel to a pose (x, y, z, yaw) at constant speed, springs only; status 'arrived'."""
+
+    STATUSES = ('arrived',)
 
     def __init__(self, target, *, speed_m_s: float) -> None:
         super().__init__()

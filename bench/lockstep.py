@@ -13,13 +13,12 @@ import time
 
 import numpy as np
 
-from adept_nac.control import actuator_command, IdentifiedParams, JointPd, PdGains
-from adept_nac.controller_node import DEFAULT_GAINS
-from adept_nac.resources import share_file
-from adept_nac.robot_model import RobotModel
+from adept_common.resources import share_file
+from adept_common.robot import RobotModel
+from adept_nac.control import actuator_command, default_pd_gains, IdentifiedParams, JointPd
 from adept_sim.plant import load_plant
 from adept_sim.world import AdeptWorld
-from assembly_supervisor.graph import lockstep_rate
+from assembly_rigs.graph import lockstep_rate
 
 PURE_STEPS = 20000
 
@@ -30,8 +29,7 @@ def pure_rate() -> float:
         'config/plant.yaml')))
     model = RobotModel.from_file(share_file('urdf/adept_one.urdf'))
     ident = IdentifiedParams.load(share_file('config/identified.yaml'))
-    gains = dict(DEFAULT_GAINS)
-    pd = JointPd(PdGains.create(max_velocity=gains.pop('max_joint_velocity'), **gains), 1e-3)
+    pd = JointPd(default_pd_gains(), 1e-3)
     pd.set_target(np.array([0.3, math.pi / 2 - 0.5, -0.12, 1.0]))
     start = time.perf_counter()
     for _ in range(PURE_STEPS):

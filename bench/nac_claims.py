@@ -16,9 +16,9 @@ import numpy as np
 
 from adept_nac.admittance import ForceOverride
 from adept_nac.control import actuator_command
-from adept_sim import claims
-from adept_sim.harness import ClosedLoop
-from assembly_supervisor.graph import lockstep_rate
+from assembly_rigs import claims
+from assembly_rigs.closed_loop import ClosedLoop
+from assembly_rigs.graph import lockstep_rate
 
 CYCLES = 3000
 

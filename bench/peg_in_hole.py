@@ -5,8 +5,8 @@ find a hole at maximum eccentricity. Targets: thesis strategy 10/10 with mean <=
 sim time, improved strategy 10/10 with mean <= 60 s.
 
 Each trial is one six-layer task drawn from its seed (0..N-1), run to its outcome with the
-supervisor's automaton on the closed loop without messaging (assembly_supervisor.offline:
-world, JR3 chain with seeded noise, NAC core, the node's command lead), two trials at a time.
+supervisor's core on the closed loop without messaging (assembly_rigs.trial: world, JR3
+chain with seeded noise, the controller cycle, the node's command lead), two at a time.
 --graph runs them through the real node graph instead (one at a time, slower).
 Prints a table per trial and a summary, then one JSON line with the figures.
 """
@@ -17,25 +17,26 @@ import json
 import statistics
 import sys
 
-from adept_sim.tasks import peg_in_hole_task
-from assembly_supervisor.peg_in_hole import PegParams, STRATEGIES
+from adept_sim.fixtures.peg_in_hole import peg_in_hole_task
+from assembly_supervisor.assemblies.peg_in_hole import STRATEGIES
 
 
 def trial(args: tuple) -> dict:
     """Run one trial (seed, strategy, layers, graph) and return its result."""
     seed, strategy, layers, graph = args
     task = peg_in_hole_task(seed, layers=layers)
+    values = {'strategy': strategy, 'layers': layers}
     if graph:
         import time
-        from assembly_supervisor import demo
+        from assembly_rigs import demo
         start = time.monotonic()
-        result = demo.run(seed=seed, layers=layers, strategy=strategy) or {
+        result = demo.run('peg_in_hole', seed=seed, values=values) or {
             'outcome': 'no result', 'success': False, 'total_time_s': float('nan'),
             'figures': {}}
         result['wall_time_s'] = round(time.monotonic() - start, 1)
     else:
-        from assembly_supervisor.offline import run_offline
-        result, _ = run_offline(task, PegParams.create(strategy=strategy))
+        from assembly_rigs.trial import run_offline
+        result, _ = run_offline('peg_in_hole', seed, values)
     eccentricities = task.eccentricities()
     worst = max(range(task.layers), key=lambda i: eccentricities[i])
     per_layer = result.get('figures', {}).get('search_time_per_layer_s', {})

@@ -20,10 +20,9 @@ import time
 
 from rclpy.serialization import deserialize_message
 
-from assembly_supervisor.bag import bag_info, read_messages
-from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, isolated_env,
-                                       make_client, wait_for)
-from assembly_supervisor.recorder_node import message_class
+from assembly_records.bag import bag_info, message_class, read_messages
+from assembly_rigs.graph import (GraphProcess, isolated_domain_id, isolated_env,
+                                 make_client, wait_for)
 
 LOCKSTEP = ('/joint_states', '/ft_sensor/raw', '/ft_sensor/wrench', '/joint_commands',
             '/nac/state', '/nac/virtual_wrench')

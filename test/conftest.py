@@ -1,4 +1,7 @@
-"""Shared fixtures: the installed robot description, plant, a world factory, rclpy."""
+"""Shared fixtures: the installed robot description, plant, a world factory, rclpy.
+
+Every test belongs to exactly one layer (marker unit, closed_loop or graph; setup.cfg).
+"""
 
 import os
 
@@ -6,12 +9,23 @@ import numpy as np
 import pytest
 import rclpy
 
+from adept_common.resources import share_file
+from adept_common.robot import RobotModel
 from adept_nac.control import IdentifiedParams
-from adept_nac.resources import share_file
-from adept_nac.robot_model import RobotModel
 from adept_sim.plant import load_plant
 from adept_sim.world import AdeptWorld
-from assembly_supervisor.graph import isolated_domain_id
+from assembly_rigs.graph import isolated_domain_id
+
+LAYERS = ('unit', 'closed_loop', 'graph')
+
+
+def pytest_collection_modifyitems(config, items):
+    """Refuse a test that is in no layer, or in two."""
+    for item in items:
+        layers = [name for name in LAYERS if item.get_closest_marker(name) is not None]
+        if len(layers) != 1:
+            raise pytest.UsageError(f'{item.nodeid} must have exactly one of the markers '
+                                    f"{', '.join(LAYERS)} (has {layers or 'none'})")
 
 
 @pytest.fixture(scope='session')

@@ -10,6 +10,8 @@ from adept_nac.admittance import (AdmittanceController, AdmittanceGains, ForceOv
                                   MODES)
 from adept_nac.control import ControlConfigError
 
+pytestmark = pytest.mark.unit
+
 Q = np.array([0.3, math.pi / 2, -0.1, 0.2])
 GOOD = dict(k_vir=[2000.0, 2000.0, 3000.0, 5.0], b_vir=[150.0, 150.0, 370.0, 0.4],
             kp=[6000.0, 3000.0, 40000.0, 120.0], kv=[390.0, 160.0, 1700.0, 2.0],

@@ -11,12 +11,15 @@ import math
 import numpy as np
 import pytest
 
-from assembly_supervisor.assembly import AssemblyRun, peg_figures
+from adept_common.params import ParamError
+from assembly_supervisor.assemblies.peg_in_hole import (peg_figures, peg_in_hole_automaton,
+                                                        PegKnowledge, PegParams)
+from assembly_supervisor.assembly import AssemblyRun
 from assembly_supervisor.automaton import (Automaton, AutomatonError, Behaviour, Command,
-                                           Sense, State, Transition)
+                                           on_status, Sense, State, Transition)
 from assembly_supervisor.behaviours import RectangularPath, SpiralPath
-from assembly_supervisor.peg_in_hole import (peg_in_hole_automaton, PegKnowledge,
-                                             PegParams)
+
+pytestmark = pytest.mark.unit
 
 DT = 1e-3
 THICKNESS = 0.011
@@ -175,14 +178,51 @@ def test_state_timeout_and_abort():
 
 
 def test_params_validated():
-    with pytest.raises(AutomatonError, match='unknown peg-in-hole parameter'):
+    with pytest.raises(ParamError, match='unknown peg-in-hole parameter'):
         PegParams.create(serch_force_n=20.0)
-    with pytest.raises(AutomatonError, match='strategy must be one of'):
+    with pytest.raises(ParamError, match='strategy must be one of'):
         PegParams.create(strategy='magic')
-    with pytest.raises(AutomatonError, match='search_force_n must be a positive'):
+    with pytest.raises(ParamError, match='search_force_n must be a positive'):
         PegParams.create(search_force_n=-1.0)
-    with pytest.raises(AutomatonError, match='contact_force_n must not exceed'):
+    with pytest.raises(ParamError, match='contact_force_n must not exceed'):
         PegParams.create(contact_force_n=40.0)
+    with pytest.raises(ParamError, match='controller must be one of nac, nac_original, ifc'):
+        PegParams.create(controller='pd')
+    assert PegParams.create(search_force_n=25).search_force_n == 25.0     # an int is a number
+
+
+class Arrives(Behaviour):
+    STATUSES = ('arrived',)
+
+    def tick(self, ctx):
+        if ctx.sense.t >= 0.5:
+            self.status = 'arrived'
+        return Command(pose=np.zeros(4))
+
+
+def test_status_transitions_are_declared_and_validated_at_load_time():
+    message = "waits for status 'located', which its behaviour does not declare"
+    with pytest.raises(AutomatonError, match=message):
+        Automaton('t', [State('A', Arrives(), transitions=[on_status('located', ('END',))]),
+                        State('END', outcome='done')], 'A', ('done',))
+    with pytest.raises(AutomatonError, match='has neither a guard nor a status'):
+        Automaton('t', [State('A', Arrives(), transitions=[Transition('x', None, ('END',))]),
+                        State('END', outcome='done')], 'A', ('done',))
+    a = Automaton('t', [State('A', Arrives(), transitions=[on_status('arrived', ('END',))]),
+                        State('END', outcome='done')], 'A', ('done',))
+    a.start(Sense(0.0, np.zeros(4), np.zeros(4)))
+    a.tick(Sense(0.4, np.zeros(4), np.zeros(4)))
+    assert not a.finished
+    a.tick(Sense(0.5, np.zeros(4), np.zeros(4)))        # the behaviour finishes this tick
+    a.tick(Sense(0.501, np.zeros(4), np.zeros(4)))
+    assert a.outcome == 'done' and [r.event for r in a.history] == ['start', 'arrived']
+    assert set(a.outcomes) == {'done', 'aborted', 'failed'}   # every automaton can end so
+
+
+def test_an_undeclared_status_is_an_error():
+    behaviour = Arrives()
+    with pytest.raises(AutomatonError, match="Arrives has no status 'lost'"):
+        behaviour.status = 'lost'
 
 
 # --- search paths ----------------------------------------------------------------------

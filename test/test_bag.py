@@ -14,8 +14,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
-from assembly_supervisor.bag import (bag_info, BagError, BagWriter, message_definition,
-                                     read_messages, recover, SEPARATOR, type_hash)
+from assembly_records.bag import (bag_info, BagError, BagWriter, message_definition,
+                                  read_messages, recover, SEPARATOR, type_hash)
+
+pytestmark = pytest.mark.unit
 
 LATCHED = [{'history': 'keep_last', 'depth': 1, 'reliability': 'reliable',
             'durability': 'transient_local'}]

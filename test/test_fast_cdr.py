@@ -4,11 +4,14 @@ import math
 
 from geometry_msgs.msg import WrenchStamped
 import numpy as np
+import pytest
 from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from adept_nac.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
+from adept_common.ros.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
+
+pytestmark = pytest.mark.unit
 
 NAMES = ('joint1', 'joint2', 'joint3', 'joint4')
 STAMP_NS = 12 * 10 ** 9 + 345_678_901

@@ -6,9 +6,11 @@ import numpy as np
 import pytest
 import yaml
 
-from adept_nac.resources import share_file
+from adept_common.resources import share_file
 from adept_sim.ft_processing import (Butterworth2, FtConfig, FtConfigError, FtProcessor,
                                      wrench_to_base)
+
+pytestmark = pytest.mark.unit
 
 
 def board_config(**overrides):

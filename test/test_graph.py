@@ -9,10 +9,12 @@ import sys
 import numpy as np
 import pytest
 
-from adept_nac.resources import share_file
-from assembly_supervisor import cartesian_targets
-from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, make_client,
-                                       pose_errors, wait_for)
+from adept_common.resources import share_file
+from assembly_rigs import cartesian_targets
+from assembly_rigs.graph import (GraphProcess, isolated_domain_id, make_client,
+                                 pose_errors, wait_for)
+
+pytestmark = pytest.mark.graph
 
 TIMEOUT_S = 60.0
 END_NS = 6_000_000_000      # the slow move of the determinism test lasts beyond this
@@ -125,28 +127,19 @@ def test_a_killed_controller_gives_misses_then_the_safe_stop(client_for):
             graph.stop()
 
 
-def test_bringup_says_which_child_died(tmp_path):
+def test_bringup_says_which_child_died(tmp_path, client_for):
     log = tmp_path / 'bringup.log'
-    graph = GraphProcess(domain_id=isolated_domain_id(), log_path=str(log))
+    domain = isolated_domain_id()
+    graph = GraphProcess(domain_id=domain, log_path=str(log))
     with graph:
-        assert wait_for_child(graph.process.pid, 'controller_node')
+        client = client_for(domain)
+        # The controller is up once its latched mode is seen.
+        assert wait_for(lambda: client.controller_mode is not None, client, TIMEOUT_S)
         subprocess.run(['pkill', '-KILL', '-P', str(graph.process.pid), '-f',
                         'controller_node'], check=True)
         graph.process.wait(timeout=30)
     assert graph.process.returncode == 1
     assert 'nac_controller exited with code -9; stopping the others' in log.read_text()
-
-
-def wait_for_child(pid, pattern, timeout_s=TIMEOUT_S):
-    import time
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        found = subprocess.run(['pgrep', '-P', str(pid), '-f', pattern], capture_output=True)
-        if found.returncode == 0:
-            time.sleep(2.0)      # let it come up fully
-            return True
-        time.sleep(0.1)
-    return False
 
 
 def test_nac_through_the_graph_settles_on_the_attractor():

@@ -7,6 +7,8 @@ import pytest
 
 from adept_sim.world import WorldError
 
+pytestmark = pytest.mark.unit
+
 POSE = [0.0, math.pi / 2, -0.1, 0.0]
 
 

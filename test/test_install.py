@@ -7,6 +7,8 @@ import sys
 
 import pytest
 
+pytestmark = pytest.mark.unit
+
 PREFIX = Path(sys.prefix)
 EXECUTABLES = ('adept_sim', 'ft_sensor', 'nac_controller', 'bringup', 'demo')
 

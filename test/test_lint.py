@@ -4,8 +4,13 @@ from pathlib import Path
 import subprocess
 import sys
 
+import pytest
+
+pytestmark = pytest.mark.unit
+
 ROOT = Path(__file__).resolve().parents[1]
-PACKAGES = ['adept_sim', 'adept_nac', 'assembly_supervisor']
+PACKAGES = ['adept_common', 'adept_sim', 'adept_nac', 'assembly_supervisor', 'assembly_records',
+            'assembly_rigs']
 # ament_pep257's default ignore list.
 PEP257_IGNORE = 'D100,D101,D102,D103,D104,D105,D106,D107,D203,D212,D404'
 

@@ -4,7 +4,9 @@ import math
 
 import pytest
 
-from adept_sim import claims
+from assembly_rigs import claims
+
+pytestmark = pytest.mark.closed_loop
 
 
 def test_nac_settles_where_the_original_law_drifts():

@@ -4,6 +4,8 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 
+pytestmark = pytest.mark.unit
+
 
 @pytest.fixture
 def node(ros, request):
@@ -48,7 +50,8 @@ def test_bad_gains_are_refused(node):
     assert refused(node, 'mode', 'magic') == \
         "unknown mode 'magic'; available: pd, nac, nac_original, ifc"
     assert node.set_parameters([Parameter('kp', value=[1.0, 2.0, 3.0, 4.0])])[0].successful
-    assert node.pending_gains is not None and list(node.pending_gains.kp) == [1, 2, 3, 4]
+    pending = node.cycle.pending_gains
+    assert pending is not None and list(pending.kp) == [1, 2, 3, 4]
 
 
 @pytest.mark.parametrize('node', [sensor], indirect=True)
@@ -64,22 +67,23 @@ def test_admittance_gains_and_modes_are_validated_and_applied_between_cycles(nod
     assert refused(node, 'b_vir', [1.0] * 3) == \
         'b_vir needs 4 (diagonal) or 16 (4x4) values, got 3'
     assert node.set_parameters([Parameter('mode', value='ifc')])[0].successful
-    assert node.mode == 'nac' and node.pending_mode == 'ifc'    # switched at the next cycle
+    assert node.cycle.mode == 'nac' and node.cycle.pending_mode == 'ifc'   # at the next cycle
     assert node.set_parameters([Parameter('k_vir', value=[1000.0, 1000.0, 2000.0, 4.0])])[
         0].successful
-    assert node.pending_admittance is not None
-    assert list(np.diag(node.pending_admittance.k_vir)) == [1000.0, 1000.0, 2000.0, 4.0]
+    pending = node.cycle.pending_admittance
+    assert pending is not None
+    assert list(np.diag(pending.k_vir)) == [1000.0, 1000.0, 2000.0, 4.0]
 
 
 def joint_bytes(stamp_ns, q):
-    from adept_nac.fast_cdr import joint_state_layout
-    from adept_nac.robot_model import JOINT_NAMES
+    from adept_common.robot import JOINT_NAMES
+    from adept_common.ros.fast_cdr import joint_state_layout
     layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
     return layout.encode(stamp_ns, position=q, velocity=[0.0] * 4, effort=[0.0] * 4)
 
 
 def wrench_bytes(stamp_ns, wrench, frame='base_link'):
-    from adept_nac.fast_cdr import wrench_stamped_layout
+    from adept_common.ros.fast_cdr import wrench_stamped_layout
     return wrench_stamped_layout(frame).encode(stamp_ns, wrench=wrench)
 
 
@@ -88,15 +92,15 @@ def test_safe_hold_until_the_sensor_is_tared_and_when_it_goes_stale(node):
     q = [0.3, 1.5707963, -0.1, 0.2]
     node._on_wrench(wrench_bytes(0, [0.0] * 6, frame='untared'))
     node._on_joints(joint_bytes(0, q))
-    assert node.safe_hold                              # untared: model frozen at the robot
-    np.testing.assert_allclose(node.admittance.theta, q)
+    assert node.cycle.safe_hold                        # untared: model frozen at the robot
+    np.testing.assert_allclose(node.cycle.admittance.theta, q)
     node._on_wrench(wrench_bytes(1_000_000, [1.0, 0.0, 0.0, 0.0, 0.0, 0.0]))
     node._on_joints(joint_bytes(1_000_000, q))
-    assert not node.safe_hold
+    assert not node.cycle.safe_hold
     node._on_wrench(wrench_bytes(2_000_000, [float('nan')] * 6))
     assert node.rejected == 1 and list(node.last_wrench) == [1.0, 0.0, 0.0, 0.0]   # held
     node._on_joints(joint_bytes(30_000_000, q))        # no wrench for 28 ms of sim time
-    assert node.safe_hold and node.stale_cycles == 1
+    assert node.cycle.safe_hold and node.cycle.stale_cycles == 1
 
 
 @pytest.mark.parametrize('node', [controller], indirect=True)
@@ -107,13 +111,14 @@ def test_force_command_nan_releases_an_axis_and_inf_is_refused(node):
     msg.wrench.force.x, msg.wrench.force.y, msg.wrench.force.z = nan, nan, -20.0
     msg.wrench.torque.z = nan
     node._on_force_command(msg)
-    node.track.hold(np.zeros(4), 0)
-    override = node.track.at(0)[2]          # stamp 0: in effect at once
+    track = node.cycle.track
+    track.hold(np.zeros(4), 0)
+    override = track.at(0)[2]               # stamp 0: in effect at once
     assert list(override.selection) == [False, False, True, False]
     assert override.wrench[2] == -20.0
     msg.wrench.force.z = float('inf')
     node._on_force_command(msg)
-    assert node.rejected == 1 and node.track.at(1)[2].wrench[2] == -20.0
+    assert node.rejected == 1 and track.at(1)[2].wrench[2] == -20.0
 
 
 @pytest.mark.parametrize('node', [controller], indirect=True)
@@ -144,14 +149,15 @@ def test_supervisor_refuses_bad_automaton_parameters(node):
 
 @pytest.mark.parametrize('node', [supervisor], indirect=True)
 def test_supervisor_refuses_to_start_without_a_ready_graph(node):
-    from std_srvs.srv import Trigger
-    response = node._on_start_peg(Trigger.Request(), Trigger.Response())
-    assert not response.success
-    assert 'adept_sim reports no peg_in_hole fixture' in response.message
     from std_msgs.msg import String
-    from adept_sim.tasks import peg_in_hole_task
+    from std_srvs.srv import Trigger
+
+    from adept_sim.fixtures.peg_in_hole import peg_in_hole_task
+    response = node._on_start('peg_in_hole', Trigger.Request(), Trigger.Response())
+    assert not response.success
+    assert 'adept_sim reports no fixture, not peg_in_hole' in response.message
     node._on_task(String(data=peg_in_hole_task(2, layers=2).to_json()))
-    response = node._on_start_peg(Trigger.Request(), Trigger.Response())
+    response = node._on_start('peg_in_hole', Trigger.Request(), Trigger.Response())
     assert 'no joint states and wrench of the same step lately' in response.message
     response = node._on_abort(Trigger.Request(), Trigger.Response())
     assert not response.success and response.message == 'no assembly is running'
@@ -160,10 +166,11 @@ def test_supervisor_refuses_to_start_without_a_ready_graph(node):
 @pytest.mark.parametrize('node', [sim], indirect=True)
 def test_sim_refuses_bad_task_variants(node):
     assert refused(node, 'task', 'jigsaw') == \
-        "task must be one of ('', 'peg_in_hole'); got 'jigsaw'"
+        "task must be '' or one of peg_in_hole; got 'jigsaw'"
     assert node.set_parameters([Parameter('task', value='peg_in_hole')])[0].successful
-    assert 'does not fit' in refused(node, 'task_hole_diameters', [0.04])
-    assert node.set_parameters([Parameter('task_layers', value=3)])[0].successful
+    assert 'does not fit' in refused(node, 'peg_in_hole.hole_diameters', [0.04])
+    assert 'peg_in_hole.layers out of range' in refused(node, 'peg_in_hole.layers', 7)
+    assert node.set_parameters([Parameter('peg_in_hole.layers', value=3)])[0].successful
     response = node._on_reset(*node_reset_args())
     assert response.success and 'fixture peg_in_hole seed 0 rebuilt' in response.message
     assert len(node.fixture.layers) == 3

@@ -7,9 +7,11 @@ import numpy as np
 import pytest
 import yaml
 
+from adept_common.resources import share_file
 from adept_nac.control import JointPd, motor_correction, PdGains
-from adept_nac.resources import share_file
 from adept_sim.plant import MotorCurve, plant_from_dict, PlantConfigError
+
+pytestmark = pytest.mark.closed_loop
 
 DT = 1e-3
 POSE_90 = [0.0, math.pi / 2, -0.1, 0.0]

@@ -13,7 +13,9 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from assembly_supervisor.bag import BagError, BagWriter
+from assembly_records.bag import BagError, BagWriter
+
+pytestmark = pytest.mark.unit
 
 RELIABLE = [{'history': 'keep_last', 'depth': 10, 'reliability': 'reliable',
              'durability': 'volatile'}]
@@ -69,7 +71,7 @@ def play(bag, listener_topic='/joint_states', during=None, **params):
     """Play in this thread; the listener spins its own executor in another, as a separate
     process would (the player spins its executor only every 20 ms while playing)."""
     import threading
-    from assembly_supervisor.player_node import PlayerNode
+    from assembly_records.player_node import PlayerNode
     overrides = [Parameter('bag', value=str(bag)), Parameter('delay_s', value=0.5)]
     overrides += [Parameter(k, value=v) for k, v in params.items()]
     player = PlayerNode(parameter_overrides=overrides)
@@ -90,7 +92,11 @@ def play(bag, listener_topic='/joint_states', during=None, **params):
     try:
         player.play(executor)
         end = time.monotonic()
-        time.sleep(0.5)                          # let the last messages arrive
+        # Wait until the listener has every joint state the player published.
+        deadline = time.monotonic() + 5.0
+        while len(listener.positions) < player.published_by_topic.get('/joint_states', 0) \
+                and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.01)
         return player, listener, end - start
     finally:
         stop.set()
@@ -164,7 +170,7 @@ def test_pause_step_and_resume(ros, bag):
 
 
 def test_bad_bags_and_arguments_are_refused(ros, bag, tmp_path):
-    from assembly_supervisor.player_node import parse_remaps, PlayerNode
+    from assembly_records.player_node import parse_remaps, PlayerNode
     cut = tmp_path / 'cut.mcap'
     cut.write_bytes(bag.read_bytes()[:2000])
     with pytest.raises(BagError, match='not a complete MCAP file.*bag recover'):

@@ -11,8 +11,10 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 from std_srvs.srv import Trigger
 
-from assembly_supervisor import bag_cli
-from assembly_supervisor.bag import bag_info, read_messages
+from assembly_records import bag_cli
+from assembly_records.bag import bag_info, read_messages
+
+pytestmark = pytest.mark.unit
 
 
 def spin_until(executor, predicate, timeout_s=10.0):
@@ -33,7 +35,7 @@ def call(executor, node, name):
 
 
 def test_selection_split_pause_and_services(ros, tmp_path):
-    from assembly_supervisor.recorder_node import RecorderNode
+    from assembly_records.recorder_node import RecorderNode
     recorder = RecorderNode(parameter_overrides=[
         Parameter('output', value=str(tmp_path)), Parameter('name', value='sel'),
         Parameter('regex', value='/fast.*'), Parameter('exclude', value=['/fast_excluded']),
@@ -82,24 +84,30 @@ def test_selection_split_pause_and_services(ros, tmp_path):
     from rclpy.serialization import deserialize_message
     positions = [deserialize_message(v, JointState).position[0] for v in values]
     assert positions == [float(k) for k in list(range(300)) + list(range(400, 710))]
-    TestInfo.path = files[0]
 
 
-class TestInfo:
-    path = None
+def test_bag_info_prints_the_summary(tmp_path, capsys):
+    from rclpy.serialization import serialize_message
 
-    def test_bag_info_prints_the_summary(self, capsys):
-        assert self.path is not None, 'runs after the recording test'
-        with pytest.raises(SystemExit) as done:
-            bag_cli.main(['info', str(self.path)])
-        assert done.value.code == 0
-        out = capsys.readouterr().out
-        assert '/fast_a' in out and 'sensor_msgs/msg/JointState' in out
-        assert 'reliable/volatile' in out
+    from assembly_records.bag import BagWriter
+    path = tmp_path / 'info.mcap'
+    writer = BagWriter(path)
+    writer.add_topic('/fast_a', 'sensor_msgs/msg/JointState',
+                     [{'reliability': 'reliable', 'durability': 'volatile'}])
+    for k in range(5):
+        writer.write('/fast_a', serialize_message(JointState(name=['j'], position=[k])),
+                     k * 1_000_000)
+    writer.close()
+    with pytest.raises(SystemExit) as done:
+        bag_cli.main(['info', str(path)])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert '/fast_a' in out and 'sensor_msgs/msg/JointState' in out
+    assert 'reliable/volatile' in out and 'messages  5' in out
 
 
 def test_bad_selection_is_refused(ros, tmp_path):
-    from assembly_supervisor.recorder_node import RecorderNode
+    from assembly_records.recorder_node import RecorderNode
     recorder = RecorderNode(parameter_overrides=[Parameter('output', value=str(tmp_path)),
                                                  Parameter('autostart', value=False)])
     try:

@@ -4,19 +4,21 @@ import os
 import signal
 import subprocess
 import sys
-import time
 
 import pytest
 
-from assembly_supervisor.bag import bag_info, BagError, read_messages, recover
-from assembly_supervisor.graph import (GraphProcess, isolated_domain_id, isolated_env,
-                                       make_client, wait_for)
+from assembly_records.bag import bag_info, BagError, read_messages, recover
+from assembly_rigs.graph import (GraphProcess, isolated_domain_id, isolated_env,
+                                 make_client, wait_for)
+
+pytestmark = pytest.mark.graph
 
 TOPICS = '/(joint_states|ft_sensor/wrench|nac/state|scene/markers|assembly/state)'
 
 
 def recorder_command(folder, name, *, sim_time: bool) -> list:
-    return [sys.executable, '-m', 'assembly_supervisor.recorder_node', '--ros-args',
+    return [sys.executable, '-m', 'assembly_records.recorder_node', '--ros-args',
+            '-r', f'__node:=recorder_{name}',
             '-p', f'output:={folder}', '-p', f'name:={name}', '-p', f'regex:={TOPICS}',
             '-p', 'discovery_period_s:=0.2', '-p', f'use_sim_time:={str(sim_time).lower()}']
 
@@ -71,18 +73,25 @@ def test_record_replay_rerecord_gives_the_same_messages(tmp_path):
                                   env=env, stdout=logs[0], stderr=subprocess.STDOUT),
                  subprocess.Popen(recorder_command(killed, 'killed', sim_time=False),
                                   env=env, stdout=logs[1], stderr=subprocess.STDOUT)]
-    player = subprocess.Popen([sys.executable, '-m', 'assembly_supervisor.player_node',
+    player = subprocess.Popen([sys.executable, '-m', 'assembly_records.player_node',
                                '--ros-args', '-p', f'bag:={original}', '-p', 'delay_s:=3.0',
                                '-p', 'clock:=false'], env=env, stdout=logs[2],
                               stderr=subprocess.STDOUT)
+    expected = info['messages']
+    client = make_client(domain, lockstep_topics=False)
     try:
         assert player.wait(timeout=120) == 0
-        time.sleep(1.0)                              # the last messages reach the recorders
+
+        def received():             # the replay recorder has every message the bag holds
+            status = client.diagnostics.get('/recorder_replay', {})
+            return int(status.get('received', 0)) >= expected
+        assert wait_for(received, client, 30.0), client.diagnostics.get('/recorder_replay')
         recorders[0].send_signal(signal.SIGTERM)
         assert recorders[0].wait(timeout=30) == 0
         recorders[1].send_signal(signal.SIGKILL)
         recorders[1].wait(timeout=30)
     finally:
+        client.close()
         for process in recorders + [player]:
             if process.poll() is None:
                 process.kill()

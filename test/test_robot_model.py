@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from adept_nac.robot_model import NutAndBolt, parse_transmission, RobotModel, RobotModelError
+from adept_common.robot import NutAndBolt, parse_transmission, RobotModel, RobotModelError
+
+pytestmark = pytest.mark.unit
 
 L1, L2 = 0.425, 0.375
 TCP_Z0 = 0.31     # TCP height at q3 = 0: column 0.7 - link2 drop 0.1 - stack 0.29
@@ -97,7 +99,7 @@ def test_turning_the_bolt_with_the_nut_held_moves_z_one_lead_per_turn(model):
 
 
 def model_urdf_text():
-    from adept_nac.resources import share_file
+    from adept_common.resources import share_file
     return share_file('urdf/adept_one.urdf').read_text()
 
 

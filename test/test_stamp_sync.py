@@ -1,6 +1,10 @@
 """StampSync: one answer per lockstep step, whatever the arrival order or re-offers."""
 
-from adept_nac.node_common import StampSync
+import pytest
+
+from adept_common.stamp_sync import StampSync
+
+pytestmark = pytest.mark.unit
 
 
 def make():

@@ -1,0 +1,120 @@
+"""Fast CDR for the lockstep messages, whose variable parts (names, frame ids) are fixed.
+
+A layout is written once like the CDR serializer writes it (little endian, alignment from the
+start of the payload after the 4-byte encapsulation header). Encoding patches the stamp and
+the doubles into a copy of the template; decoding checks every constant item (sequence
+counts, string lengths and characters, not the padding, which writers may leave unzeroed) and
+returns None when the message does not have the layout: the caller then deserializes it the
+normal way. In this rclpy, building and converting Python message objects costs more per
+lockstep step than the physics (bench/lockstep.py).
+"""
+
+from dataclasses import dataclass, field
+import struct
+from typing import Optional
+
+import numpy as np
+
+from adept_common.timebase import NANOSECONDS
+
+ENCAPSULATION = b'\x00\x01\x00\x00'    # CDR little endian
+_STAMP = struct.Struct('<iI')
+
+
+@dataclass
+class _Writer:
+    buffer: bytearray = field(default_factory=lambda: bytearray(ENCAPSULATION))
+    constants: list = field(default_factory=list)
+
+    def align(self, size: int) -> None:
+        self.buffer += bytes((-(len(self.buffer) - len(ENCAPSULATION))) % size)
+
+    def stamp(self) -> int:
+        self.align(4)
+        offset = len(self.buffer)
+        self.buffer += bytes(_STAMP.size)
+        return offset
+
+    def count(self, value: int) -> None:
+        self.align(4)
+        item = struct.pack('<I', value)
+        self.constants.append((len(self.buffer), item))
+        self.buffer += item
+
+    def string(self, text: str) -> None:
+        data = text.encode() + b'\x00'
+        self.count(len(data))
+        self.constants.append((len(self.buffer), data))
+        self.buffer += data
+
+    def doubles(self, n: int) -> int:
+        if n:
+            self.align(8)
+        offset = len(self.buffer)
+        self.buffer += bytes(8 * n)
+        return offset
+
+
+class FixedLayout:
+    """Encoder/decoder of one message layout: a stamp and named blocks of doubles."""
+
+    def __init__(self, writer: _Writer, stamp_offset: int, blocks: dict) -> None:
+        self.template = bytes(writer.buffer)
+        self.constants = tuple(writer.constants)
+        self.stamp_offset = stamp_offset
+        self.blocks = dict(blocks)          # name -> (offset, count)
+
+    def encode(self, stamp_ns: int, **values) -> bytes:
+        """Serialize a message with this stamp and these doubles (every block given)."""
+        buffer = bytearray(self.template)
+        _STAMP.pack_into(buffer, self.stamp_offset, *divmod(int(stamp_ns), NANOSECONDS))
+        for name, (offset, count) in self.blocks.items():
+            if count:
+                struct.pack_into(f'<{count}d', buffer, offset, *values[name])
+        return bytes(buffer)
+
+    def decode(self, data: bytes) -> Optional[tuple]:
+        """Return (stamp_ns, {block: float64 array}) if the message has this layout, else None."""
+        if len(data) < len(self.template):     # serializers may append a few spare bytes
+            return None
+        for offset, expected in self.constants:
+            if data[offset:offset + len(expected)] != expected:
+                return None
+        sec, nanosec = _STAMP.unpack_from(data, self.stamp_offset)
+        return sec * NANOSECONDS + nanosec, {
+            name: np.frombuffer(data, '<f8', count, offset)
+            for name, (offset, count) in self.blocks.items()}
+
+
+def _header(writer: _Writer, frame_id: str) -> int:
+    stamp = writer.stamp()
+    writer.string(frame_id)
+    return stamp
+
+
+def joint_state_layout(names: tuple, *, position: int, velocity: int, effort: int,
+                       frame_id: str = '') -> FixedLayout:
+    """sensor_msgs/JointState with these names and array lengths."""
+    writer = _Writer()
+    stamp = _header(writer, frame_id)
+    writer.count(len(names))
+    for name in names:
+        writer.string(name)
+    blocks = {}
+    for block, count in (('position', position), ('velocity', velocity), ('effort', effort)):
+        writer.count(count)
+        blocks[block] = (writer.doubles(count), count)
+    return FixedLayout(writer, stamp, blocks)
+
+
+def wrench_stamped_layout(frame_id: str) -> FixedLayout:
+    """geometry_msgs/WrenchStamped in this frame: block 'wrench' = force xyz, torque xyz."""
+    writer = _Writer()
+    stamp = _header(writer, frame_id)
+    return FixedLayout(writer, stamp, {'wrench': (writer.doubles(6), 6)})
+
+
+def clock_layout() -> FixedLayout:
+    """rosgraph_msgs/Clock."""
+    writer = _Writer()
+    return FixedLayout(writer, writer.stamp(), {})

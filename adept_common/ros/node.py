@@ -1,0 +1,152 @@
+"""The node idiom shared by every executable: descriptors, diagnostics, a quiet main().
+
+Every node runs through run_node: rclpy without its own signal handlers (a KeyboardInterrupt
+raised inside the C++ executor aborts the process), SIGINT and SIGTERM only ask the spin
+loop to stop, so a node stops between callbacks, destroys itself while its context is valid
+and finishes what it owns (a bag, a result). A start-up error prints one line, exit 1.
+"""
+
+import signal
+import sys
+import threading
+from typing import Callable
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                SetParametersResult)
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+# Errors a node raises at start-up for bad input (parameters, files): one line, exit 1.
+STARTUP_ERRORS = (ValueError, TypeError, KeyError, OSError, RCLError)
+EXIT_STARTUP_ERROR = 1
+
+
+def describe(text: str, *, read_only: bool = False, low: float = None, high: float = None,
+             integer: bool = False) -> ParameterDescriptor:
+    """Build a ParameterDescriptor with a description and, for scalars, a range."""
+    descriptor = ParameterDescriptor(description=text, read_only=read_only)
+    if low is not None and high is not None:
+        if integer:
+            descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
+                                                     step=1)]
+        else:
+            descriptor.floating_point_range = [FloatingPointRange(from_value=float(low),
+                                                                  to_value=float(high))]
+    return descriptor
+
+
+def accept() -> SetParametersResult:
+    """Return an accepting on-set-parameters result."""
+    return SetParametersResult(successful=True)
+
+
+def refuse(reason: str) -> SetParametersResult:
+    """Return a refusing on-set-parameters result with its reason."""
+    return SetParametersResult(successful=False, reason=reason)
+
+
+def diagnostic_status(node: Node, *, level: bytes, message: str,
+                      values: dict) -> DiagnosticStatus:
+    """One DiagnosticStatus named after the node, with key/value pairs."""
+    return DiagnosticStatus(level=level, name=node.get_fully_qualified_name(),
+                            message=message, hardware_id='adept_one',
+                            values=[KeyValue(key=str(k), value=str(v))
+                                    for k, v in values.items()])
+
+
+def publish_diagnostics(node: Node, publisher, status: DiagnosticStatus) -> None:
+    """Publish one status on /diagnostics, stamped with the node's clock."""
+    array = DiagnosticArray()
+    array.header.stamp = node.get_clock().now().to_msg()
+    array.status = [status]
+    publisher.publish(array)
+
+
+class StopRequest:
+    """Set by SIGINT or SIGTERM: the spin loop ends at its next turn (no exception)."""
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.signal = None
+
+    def install(self) -> 'StopRequest':
+        """Handle SIGINT and SIGTERM by asking to stop (main thread only)."""
+        if threading.current_thread() is threading.main_thread():
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(sig, self._on_signal)
+        return self
+
+    def _on_signal(self, signum, frame) -> None:
+        self.signal = signum
+        self.event.set()
+
+    def running(self) -> bool:
+        """Whether to keep spinning: no stop asked and the context still valid."""
+        return not self.event.is_set() and rclpy.ok()
+
+
+def spin_executor(executor, keep_running: Callable[[], bool], period_s: float = 0.1) -> None:
+    """Spin until asked to stop, with spin_once.
+
+    EventsExecutor.spin() of rclpy 7.1.6 busy-loops at 100% CPU, never fires timers and
+    ignores shutdown (measured here); spin_once with a timeout does none of that.
+    """
+    try:
+        while keep_running():
+            executor.spin_once(timeout_sec=period_s)
+    except (RCLError, ExternalShutdownException):
+        if keep_running():
+            raise           # a real failure; at shutdown the context is gone
+
+
+def init_quietly(args=None) -> StopRequest:
+    """Initialise rclpy without its signal handlers and install ours; return the request."""
+    stop = StopRequest().install()
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    return stop
+
+
+def startup_error(name: str, error: BaseException) -> None:
+    """Print the one-line reason a node could not start, and exit 1."""
+    text = str(error).strip().splitlines()
+    reason = text[-1] if text else type(error).__name__
+    print(f'{name}: cannot start: {reason}', file=sys.stderr, flush=True)
+    sys.exit(EXIT_STARTUP_ERROR)
+
+
+def run_node(factory: Callable[[], Node], args=None,
+             spin: Callable[[Node, object, Callable[[], bool]], None] = None,
+             name: str = None) -> None:
+    """Run a node the Jazzy way: init, create, spin an EventsExecutor, clean up in finally.
+
+    SIGINT or SIGTERM ends the spin quietly (exit 0); bad parameters at start-up print one
+    line naming the problem (exit 1).
+    """
+    from rclpy.experimental import EventsExecutor
+    name = name or getattr(factory, '__name__', 'node')
+    try:
+        stop = init_quietly(args)
+    except STARTUP_ERRORS as error:
+        startup_error(name, error)
+    node = None
+    try:
+        try:
+            node = factory()
+        except STARTUP_ERRORS as error:
+            startup_error(name, error)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        if spin is None:
+            spin_executor(executor, stop.running)
+        else:
+            spin(node, executor, stop.running)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -1,0 +1,189 @@
+"""Run the node graph as real processes in an isolated ROS domain, and talk to it.
+
+Used by the demo, the graph tests and the benchmarks: every graph gets its own
+ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and every process started is
+stopped on exit, also on failure.
+"""
+
+import itertools
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+_counter = itertools.count()
+# bringup escalates SIGINT -> SIGTERM -> SIGKILL over 10 s: wait for it longer than that
+# before killing the group, or a recorder still finishing its file is killed.
+STOP_TIMEOUT_S = 20.0
+
+
+def isolated_domain_id() -> int:
+    """Pick a domain id unlikely to be used by another graph on this machine (1..100)."""
+    return 1 + (os.getpid() * 13 + next(_counter) * 7) % 100
+
+
+def isolated_env(domain_id: int) -> dict:
+    """Environment of an isolated graph: own domain, localhost discovery only."""
+    env = dict(os.environ)
+    env['ROS_DOMAIN_ID'] = str(domain_id)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    env.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    return env
+
+
+class GraphProcess:
+    """bringup (or another node command) as a child process group; a context manager."""
+
+    def __init__(self, *, domain_id: int, args: list = (), command: list = None,
+                 log_path: str = None) -> None:
+        self.domain_id = domain_id
+        self.command = command or [sys.executable, '-m', 'assembly_rigs.bringup']
+        self.command = list(self.command) + list(args)
+        self.log_path = log_path
+        self.process = None
+        self._log = None
+
+    def __enter__(self) -> 'GraphProcess':
+        self.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    def start(self) -> None:
+        """Start the command in its own process group."""
+        self._log = open(self.log_path, 'w') if self.log_path else subprocess.DEVNULL
+        self.process = subprocess.Popen(self.command, env=isolated_env(self.domain_id),
+                                        stdout=self._log, stderr=subprocess.STDOUT,
+                                        start_new_session=True)
+
+    def alive(self) -> bool:
+        """Whether the process still runs."""
+        return self.process is not None and self.process.poll() is None
+
+    def stop(self) -> None:
+        """SIGINT the group, then SIGKILL whatever is left."""
+        if self.process is None:
+            return
+        for sig, wait_s in ((signal.SIGINT, STOP_TIMEOUT_S), (signal.SIGKILL, STOP_TIMEOUT_S)):
+            try:
+                os.killpg(self.process.pid, sig)
+            except ProcessLookupError:
+                break
+            try:
+                self.process.wait(timeout=wait_s)
+                # The group may hold children that outlive bringup: make sure they are gone.
+                os.killpg(self.process.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                break
+            except subprocess.TimeoutExpired:
+                continue
+            break
+        if self._log not in (None, subprocess.DEVNULL):
+            self._log.close()
+
+
+def pose_errors(reached: np.ndarray, target: np.ndarray) -> tuple:
+    """Position error (m) and yaw error (rad, wrapped) between two (x, y, z, yaw) poses."""
+    position = float(np.linalg.norm(np.asarray(reached[:3]) - np.asarray(target[:3])))
+    yaw = math.remainder(float(reached[3] - target[3]), 2.0 * math.pi)
+    return position, abs(yaw)
+
+
+def make_client(domain_id: int, **kwargs):
+    """Create a client node in this process on the graph's domain (rclpy initialised here)."""
+    os.environ['ROS_DOMAIN_ID'] = str(domain_id)
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    from assembly_rigs.graph_client import GraphClient
+    return GraphClient(**kwargs)
+
+
+def start_assembly(client, service: str, timeout_s: float) -> str:
+    """Call an /assembly/start_* service until the graph is ready; return its message.
+
+    Refusals while the graph comes up (no data yet, sensor not tared) are retried; a refusal
+    that persists past the timeout raises RuntimeError with the supervisor's reason.
+    """
+    deadline = time.monotonic() + timeout_s
+    message = f'{service} not available'
+    while time.monotonic() < deadline:
+        try:
+            response = client.call(service, timeout_s=max(1.0, deadline - time.monotonic()))
+        except TimeoutError as error:
+            message = str(error)
+            continue
+        if response.success:
+            return response.message
+        message = response.message
+        wait_for(lambda: False, client, 0.5)
+    raise RuntimeError(f'the assembly did not start: {message}')
+
+
+def wait_result(client, timeout_s: float):
+    """Spin until /assembly/result carries an outcome; return it (None on timeout)."""
+    def done():
+        return client.result is not None and client.result.get('outcome') is not None
+    return client.result if wait_for(done, client, timeout_s, period_s=0.1) else None
+
+
+def wait_for(predicate, client, timeout_s: float, period_s: float = 0.02) -> bool:
+    """Spin the client until predicate() holds or the wall-clock timeout passes."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        client.spin_once(period_s)
+        if predicate():
+            return True
+    return False
+
+
+def lockstep_rate(args: list, *, window_s: float = 10.0) -> float:
+    """Measure steps per wall second of a graph (bringup args) from /diagnostics (1 Hz)."""
+    domain = isolated_domain_id()
+    with GraphProcess(domain_id=domain, args=args):
+        client = make_client(domain)
+        for subscription in [s for s in client.subscriptions
+                             if s.topic_name in ('/joint_states', '/ft_sensor/wrench')]:
+            client.destroy_subscription(subscription)   # 1 kHz topics would load the bench
+        try:
+            def step():
+                return int(client.diagnostics.get('/adept_sim', {}).get('step', 0))
+            assert wait_for(lambda: step() > 1000, client, 60.0), 'graph did not start'
+            first, t0 = step(), time.monotonic()
+            wait_for(lambda: time.monotonic() - t0 > window_s, client, window_s + 5)
+            last, t1 = step(), time.monotonic()
+        finally:
+            client.close()
+    # diagnostics arrive once per second: the count is exact, the window +-1 s / window_s.
+    return (last - first) / (t1 - t0)
+
+
+def complete_bags(folder, *, exclude=()) -> list:
+    """Return the MCAP files in folder that readers accept (finished), oldest first."""
+    from pathlib import Path
+
+    from assembly_records.bag import bag_info, BagError
+    done = []
+    for path in sorted(Path(folder).glob('*.mcap'), key=lambda p: p.stat().st_mtime):
+        if path in exclude:
+            continue
+        try:
+            bag_info(path)
+        except BagError:
+            continue
+        done.append(path)
+    return done
+
+
+def wait_bags(folder, count: int, client, timeout_s: float, *, exclude=()) -> list:
+    """Spin until `count` finished bags (not in exclude) are in folder; return them."""
+    found = []
+
+    def ready():
+        found[:] = complete_bags(folder, exclude=exclude)
+        return len(found) >= count
+    wait_for(ready, client, timeout_s, period_s=0.2)
+    return list(found)

@@ -1,0 +1,287 @@
+"""The multi-tier peg-in-hole automaton (thesis 5.5, Fig. 5.4-5.10).
+
+States M1..M(n+1), S1..Sn, ACCEPT (14 for six layers), plus APPROACH (to above the first
+layer before M1) and FAILED. One Search and one Move behaviour serve every layer, as the
+thesis' SEARCH(layer) and MOVE(layer); the memory holds `layer`, `z0`, the search variables
+and the boundaries. Events:
+- "found hole" (S_i, search initialization or search, press established): Fz drops below
+  found_hole_force_n -> z0 = Z, layer++, M_(i+1); also when Z falls drop_detect_m below
+  the surface S_i started on (then z0 = that surface).
+- "contacted layer" (M_i): Fz above contact_force_n -> if z0 - Z > genuine_descent_m the
+  last "found hole" was genuine: reset the search, S_i (ACCEPT after the last layer); else it
+  was false: layer--, back to S_(i-1), the search continuing where it stopped.
+- "holes aligned" (M_2..M_n): z0 - Z > layer thickness + aligned_margin_m -> z0 -= thickness,
+  layer++, M_(i+1).
+Strategies: 'thesis' (boundary location once, rectangular search at a fixed speed) and
+'improved' (known centre: no boundary location; spiral search with pitch and speed adapted
+to each layer's clearance).
+"""
+
+from dataclasses import dataclass, fields
+import math
+
+import numpy as np
+
+from adept_common.params import param, ParamError
+from adept_sim.fixtures.peg_in_hole import LAYER_THICKNESS_M
+from assembly_supervisor.automaton import Automaton, on_status, State, Transition
+from assembly_supervisor.behaviours import (Approach, BoundaryLocation, GoTo, Move, PathSearch,
+                                            RectangularPath, SpiralPath)
+from assembly_supervisor.spec import AssemblyParams, AssemblySpec
+
+STRATEGIES = ('thesis', 'improved')
+OUTCOMES = ('assembled', 'no_solution', 'aborted', 'failed')
+
+
+@dataclass(frozen=True)
+class PegParams(AssemblyParams):
+    """Every threshold, force and speed of the peg-in-hole automaton (SI units)."""
+
+    strategy: str = param('thesis', 'thesis: boundary location, rectangular search; '
+                          'improved: known centre, adapted spiral', choices=STRATEGIES)
+    search_force_n: float = 20.0          # press during search initialization and search
+    move_force_n: float = 30.0            # press during moves
+    found_hole_force_n: float = 5.0       # "found hole": Fz below this ...
+    found_hole_time_s: float = 0.010      # ... for this long (a bounce is shorter)
+    press_established_n: float = 15.0     # the search press counts once Fz reached this
+    # "found hole" also when Z falls this far below the surface the search started on.
+    drop_detect_m: float = 0.003
+    contact_force_n: float = 24.0         # "contacted layer": Fz above this
+    layer_thickness_m: float = LAYER_THICKNESS_M
+    genuine_descent_m: float = 0.006      # thesis code: z0 - Z > 6 mm
+    aligned_margin_m: float = 0.002       # "holes aligned": z0 - Z > thickness + margin
+    approach_clearance_m: float = 0.010   # approach height above layer 1
+    approach_speed_m_s: float = 0.05
+    init_speed_m_s: float = 0.02          # search initialization
+    search_speed_m_s: float = 0.010       # thesis strategy: fixed
+    search_spacing_m: float = 0.005       # thesis strategy: rectangle growth per leg pair
+    search_range_m: float = 0.050         # half side / radius of the searched area
+    boundary_speed_m_s: float = 0.015
+    boundary_force_n: float = 10.0
+    boundary_max_travel_m: float = 0.060
+    spiral_pitch_per_clearance: float = 1.6   # improved: pitch = this x radial clearance
+    spiral_speed_per_clearance: float = 6.0   # improved: speed = this x clearance per s
+    spiral_max_speed_m_s: float = 0.05
+    move_timeout_s: float = 20.0
+    search_timeout_s: float = 240.0
+    total_timeout_s: float = 900.0
+
+    @classmethod
+    def label(cls) -> str:
+        """How errors name this set."""
+        return 'peg-in-hole'
+
+    def validate(self) -> None:
+        """Every number positive and finite; thresholds consistent with the presses."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, str):
+                continue
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
+                raise ParamError(f'{f.name} must be a positive number, got {value!r}')
+        if self.found_hole_force_n >= self.press_established_n:
+            raise ParamError('found_hole_force_n must be below press_established_n')
+        if self.press_established_n > self.search_force_n:
+            raise ParamError('press_established_n must not exceed search_force_n')
+        if self.contact_force_n > self.move_force_n:
+            raise ParamError('contact_force_n must not exceed move_force_n (the press '
+                             'alone must trigger "contacted layer")')
+
+
+@dataclass(frozen=True)
+class PegKnowledge:
+    """What the controller knows of the fixture in advance (thesis: the first hole).
+
+    first_hole: xy of layer 1's hole; approach: xy over layer 1 clear of it; layer1_top_z;
+    layers; clearances per layer (improved strategy); centre: the search centre, known
+    (improved strategy) or None (found by boundary location).
+    """
+
+    layers: int
+    first_hole: tuple
+    approach: tuple
+    layer1_top_z: float
+    clearances: tuple
+    centre: tuple = None
+
+    @classmethod
+    def from_task(cls, task, *, known_centre: bool) -> 'PegKnowledge':
+        """From a PegInHoleTask; the centre is what boundary location would find."""
+        centre = None
+        if known_centre:
+            centre = tuple(np.array(task.container_centre) + np.array(task.hole_offsets[0]))
+        return cls(layers=task.layers, first_hole=tuple(task.hole_position(1)),
+                   approach=tuple(task.approach_point()), layer1_top_z=task.layer_top_z(1),
+                   clearances=tuple(task.clearance(i) for i in range(1, task.layers + 1)),
+                   centre=centre)
+
+
+def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automaton:
+    """Build the automaton for a task of knowledge.layers layers."""
+    n = knowledge.layers
+    p = params
+    improved = p.strategy == 'improved'
+
+    def search_path(ctx):
+        if not improved:
+            return RectangularPath(p.search_spacing_m, p.search_range_m)
+        clearance = knowledge.clearances[ctx.memory['layer'] - 1]
+        return SpiralPath(p.spiral_pitch_per_clearance * clearance, p.search_range_m)
+
+    def search_speed(ctx):
+        if not improved:
+            return p.search_speed_m_s
+        clearance = knowledge.clearances[ctx.memory['layer'] - 1]
+        return min(p.spiral_max_speed_m_s, p.spiral_speed_per_clearance * clearance)
+
+    search = PathSearch(search_path, speed_m_s=search_speed, force_n=p.search_force_n,
+                        established_n=p.press_established_n, low_n=p.found_hole_force_n)
+
+    def init_target(ctx):
+        variables = ctx.memory.get('search')
+        if variables is None:               # a fresh search starts at its centre
+            centre = knowledge.first_hole if ctx.memory['layer'] == 1 \
+                else ctx.memory.get('centre', knowledge.centre)
+            ctx.memory['search'] = {'centre': tuple(centre), 's': 0.0}
+            return centre
+        return search.current_point(ctx)    # resume where the search stopped
+
+    init = GoTo(init_target, speed_m_s=p.init_speed_m_s, force_n=p.search_force_n,
+                established_n=p.press_established_n, low_n=p.found_hole_force_n)
+    boundary = BoundaryLocation(speed_m_s=p.boundary_speed_m_s, force_n=p.boundary_force_n,
+                                max_travel_m=p.boundary_max_travel_m)
+    move = Move(p.move_force_n)
+    approach = Approach(lambda ctx: (*knowledge.approach,
+                                     knowledge.layer1_top_z + p.approach_clearance_m, 0.0),
+                        speed_m_s=p.approach_speed_m_s)
+
+    def dropped(ctx):
+        return ctx.z < ctx.memory['surface_z'] - p.drop_detect_m
+
+    def found_hole(ctx):
+        # The force drop of the thesis, or (position validation) a fall below the surface:
+        # a peg that drops before its press is established shows no force transition.
+        return ctx.behaviour.lost_contact_for(ctx) >= p.found_hole_time_s or dropped(ctx)
+
+    def on_found_hole(ctx):
+        ctx.memory['z0'] = ctx.memory['surface_z'] if dropped(ctx) else ctx.z
+        ctx.memory['layer'] += 1
+        ctx.memory['found_holes'] = ctx.memory.get('found_holes', 0) + 1
+
+    def descent(ctx):
+        return ctx.memory['z0'] - ctx.z
+
+    def contacted(ctx):
+        return ctx.fz > p.contact_force_n
+
+    def genuine(ctx):
+        return descent(ctx) > p.genuine_descent_m
+
+    def on_contact(ctx):
+        if genuine(ctx):
+            ctx.memory['search'] = None        # reset the search variables
+        else:
+            ctx.memory['layer'] -= 1           # the last "found hole" was false
+            ctx.memory['false_events'] = ctx.memory.get('false_events', 0) + 1
+
+    def aligned(ctx):
+        return descent(ctx) > p.layer_thickness_m + p.aligned_margin_m
+
+    def on_aligned(ctx):
+        ctx.memory['z0'] -= p.layer_thickness_m
+        ctx.memory['layer'] += 1
+        ctx.memory['aligned_events'] = ctx.memory.get('aligned_events', 0) + 1
+
+    def guard_values(ctx):
+        values = {'layer': ctx.memory.get('layer')}
+        if ctx.memory.get('z0') is not None:
+            values['z0'] = ctx.memory['z0']
+            values['descent'] = descent(ctx)
+        return values
+
+    def fail(reason):
+        def action(ctx):
+            ctx.memory['reason'] = ctx.memory.get('reason') or reason(ctx)
+        return action
+
+    def start(ctx):
+        ctx.memory.update(layer=1, z0=None, search=None, boundary_done=False,
+                          false_events=0, found_holes=0, aligned_events=0, reason='')
+
+    states = [State('APPROACH', approach, on_enter=start, timeout_s=p.move_timeout_s,
+                    transitions=[on_status('arrived', ('M1',))])]
+    for i in range(1, n + 2):
+        transitions = []
+        if i == 1:
+            transitions.append(Transition('contacted layer', contacted, ('S1',),
+                                          action=lambda ctx: ctx.memory.update(search=None),
+                                          values=guard_values))
+        else:
+            ahead = f'S{i}' if i <= n else 'ACCEPT'
+            back = f'S{i - 1}'
+            transitions.append(Transition(
+                'contacted layer', contacted, (ahead, back), action=on_contact,
+                choose=lambda ctx, i=i, ahead=ahead, back=back:
+                    ahead if ctx.memory['layer'] == i else back,
+                values=guard_values))
+            if i <= n:
+                transitions.append(Transition('holes aligned', aligned, (f'M{i + 1}',),
+                                              action=on_aligned, values=guard_values))
+        states.append(State(f'M{i}', move, transitions=transitions,
+                            timeout_s=p.move_timeout_s))
+    for i in range(1, n + 1):
+        found = Transition('found hole', found_hole, (f'M{i + 1}',), action=on_found_hole,
+                           values=guard_values)
+        exhausted = on_status('exhausted', ('FAILED',), event='search exhausted',
+                              action=fail(lambda ctx: f'no hole found on layer '
+                                                      f"{ctx.memory['layer']} within "
+                                                      f'{p.search_range_m * 1e3:.0f} mm'))
+        substates = [
+            State('search_initialization', init, transitions=[
+                found, on_status('arrived', ('search',))]),
+            State('search', search, transitions=[found, exhausted])]
+        if i > 1:                   # condition P: not S1, boundary not located before
+            substates.insert(0, State('boundary_location', boundary, transitions=[
+                on_status('located', ('search_initialization',),
+                          action=lambda ctx: ctx.memory.update(boundary_done=True),
+                          values=lambda ctx: {'centre': list(ctx.memory['centre'])}),
+                on_status('failed', ('FAILED',), event='boundary not found')]))
+
+        def initial(ctx, i=i):
+            needs_boundary = i > 1 and not ctx.memory['boundary_done'] \
+                and knowledge.centre is None
+            return 'boundary_location' if needs_boundary else 'search_initialization'
+        states.append(State(f'S{i}', substates=substates, initial=initial,
+                            timeout_s=p.search_timeout_s,
+                            on_enter=lambda ctx: ctx.memory.update(surface_z=ctx.z)))
+    states.append(State('ACCEPT', outcome='assembled'))
+    states.append(State('FAILED', outcome='failed'))
+    return Automaton('peg_in_hole', states, 'APPROACH', OUTCOMES,
+                     timeout_s=p.total_timeout_s)
+
+
+def peg_figures(automaton: Automaton) -> dict:
+    """Peg-in-hole figures: search time per layer, boundary location, false events."""
+    memory = automaton.memory
+    per_layer = {}
+    for name, seconds in automaton.time_in.items():
+        if name.startswith('S') and name[1:].isdigit():
+            per_layer[name[1:]] = round(seconds, 3)
+    boundary = sum(v for k, v in automaton.time_in_leaf.items()
+                   if k.endswith('/boundary_location'))
+    return {'search_time_per_layer_s': per_layer,
+            'boundary_location_s': round(boundary, 3),
+            'false_events_recovered': int(memory.get('false_events', 0)),
+            'holes_aligned_events': int(memory.get('aligned_events', 0)),
+            'found_hole_events': int(memory.get('found_holes', 0)),
+            'layer_reached': memory.get('layer')}
+
+
+def build(task, params: PegParams) -> Automaton:
+    """Build the automaton of a PegInHoleTask (what the node and the offline runner use)."""
+    knowledge = PegKnowledge.from_task(task, known_centre=params.strategy == 'improved')
+    return peg_in_hole_automaton(knowledge, params)
+
+
+ASSEMBLY = AssemblySpec(name='peg_in_hole', params=PegParams, build=build,
+                        figures=peg_figures, description='multi-tier peg-in-hole (thesis 5.5)')

@@ -1,0 +1,280 @@
+"""The supervisor's core (pure): one assembly at a time, from start request to result.
+
+Lifecycle: IDLE -> CONFIGURING (the controller's mode and the RCC set as the assembly's
+parameters ask) -> RUNNING (the automaton ticked on every synchronised step) -> FINISHED,
+with the result published at the start (outcome null) and at the end. Readiness comes from
+declared inputs (the fixture on /scene/task, the controller's latched /nac/mode, sensed data
+of one step, the sensor's tare), never from another node's diagnostics. What to send: the
+CommandThrottle sends the controller a command only when it differs from what the controller
+extrapolates. The assembly_supervisor node and the offline rig run this same object.
+"""
+
+from dataclasses import dataclass, field
+from typing import Optional
+
+import numpy as np
+
+from adept_common.timebase import NANOSECONDS as NS
+from assembly_supervisor.automaton import Command, Sense
+from assembly_supervisor.spec import CONTROLLERS
+
+# Re-send the attractor when the controller's extrapolation drifts past these (m, rad; on
+# the spring axes only) or the velocity changes by more (m/s, rad/s): a straight segment
+# is one message, a spiral some tens per second.
+POSE_TOLERANCE = 5e-5
+VELOCITY_TOLERANCE = 2e-3
+# Sensed data older than this (wall time) do not count as a live graph for a start.
+FRESH_DATA_S = 1.0
+# A running assembly whose sensed data stop for this long (wall time) has lost its graph.
+STALL_S = 5.0
+# The controller and the RCC must be configured within this (wall time) of a start.
+CONFIGURE_TIMEOUT_S = 10.0
+IDLE, CONFIGURING, RUNNING, FINISHED = 'IDLE', 'CONFIGURING', 'RUNNING', 'FINISHED'
+CONFIGURED = {'rcc': 'RCC', 'mode': 'controller mode'}
+
+
+class CommandThrottle:
+    """Decide which commands the controller needs (stamped lead_ns ahead of their step)."""
+
+    def __init__(self, lead_ns: int, *, pose_tolerance: float = POSE_TOLERANCE,
+                 velocity_tolerance: float = VELOCITY_TOLERANCE) -> None:
+        self.lead_ns = int(lead_ns)
+        self.pose_tolerance = pose_tolerance
+        self.velocity_tolerance = velocity_tolerance
+        self.sent = None                 # (at_ns, Command) last sent
+        self.sent_count = 0
+        self.skipped = 0
+
+    def reset(self) -> None:
+        """Forget what was sent (a new run, a simulator reset)."""
+        self.sent = None
+
+    def decide(self, stamp_ns: int, command: Command) -> Optional[int]:
+        """Return the stamp to send command at, or None when the controller has it already."""
+        if self.sent is not None:
+            sent_ns, sent = self.sent
+            spring = np.isnan(command.force)
+            drift = np.abs(sent.at((stamp_ns + self.lead_ns - sent_ns) / NS) - command.pose)
+            same_force = np.array_equal(np.isnan(sent.force), spring) and \
+                np.allclose(np.nan_to_num(sent.force), np.nan_to_num(command.force))
+            if same_force and sent.enabled == command.enabled \
+                    and np.all(np.abs(sent.velocity - command.velocity)
+                               < self.velocity_tolerance) \
+                    and np.all(drift[spring] < self.pose_tolerance):
+                self.skipped += 1
+                return None
+        at_ns = stamp_ns + self.lead_ns
+        self.sent = (at_ns, command)
+        self.sent_count += 1
+        return at_ns
+
+
+@dataclass
+class Actions:
+    """What the node must do after one call into the core."""
+
+    results: list = field(default_factory=list)     # result dicts to publish, in order
+    records: list = field(default_factory=list)     # TransitionRecords (/assembly/events)
+    state: Optional[str] = None                     # new /assembly/state
+    command: Optional[tuple] = None                 # (at_ns, Command) for the controller
+    enable: Optional[bool] = None                   # /nac/enable
+    gripper: Optional[bool] = None                  # /adept_sim/gripper
+    configure: Optional[dict] = None                # {'mode': ..., 'rcc_locked': ...}
+    log: list = field(default_factory=list)         # (level 'info'|'warning'|'error', text)
+
+
+class SupervisorCore:
+    """One assembly at a time: readiness, configuration, ticks, throttled commands, result."""
+
+    def __init__(self, *, lead_ns: int) -> None:
+        self.throttle = CommandThrottle(lead_ns)
+        self.phase = IDLE
+        self.task = None                 # the fixture adept_sim reports (a task object)
+        self.controller_mode = None      # from /nac/mode
+        self.sensor_tared = False
+        self.last_sense = None
+        self.last_sense_wall = None
+        self.run = None                  # the AssemblyRun (current or last)
+        self.pending = None              # (AssemblyRun, params) while configuring
+        self.rcc_configured = False
+        self.configure_since = None
+        self.gripper = None
+        self.runs = 0
+        self.ticks = 0
+        self.last_outcome = ''
+
+    @property
+    def running(self) -> bool:
+        """Whether an assembly is configuring or running."""
+        return self.phase in (CONFIGURING, RUNNING)
+
+    @property
+    def state_name(self) -> str:
+        """The discrete state to report (/assembly/state)."""
+        if self.phase == CONFIGURING:
+            return 'CONFIGURING'
+        return self.run.state if self.run is not None and self.phase != IDLE else IDLE
+
+    # --- start ---------------------------------------------------------------------------
+    def not_ready(self, name: str, now_wall: float) -> str:
+        """Return the reason an assembly `name` cannot start now ('' when it can)."""
+        if self.running:
+            task = (self.pending or (self.run,))[0].meta['task']
+            return f'an assembly is running ({task})'
+        if self.task is None or self.task.name != name:
+            have = f'a {self.task.name} fixture' if self.task is not None else 'no fixture'
+            return (f'adept_sim reports {have}, not {name} (set its task parameter to '
+                    f'{name} and call /adept_sim/reset)')
+        if self.last_sense_wall is None or now_wall - self.last_sense_wall > FRESH_DATA_S:
+            return 'no joint states and wrench of the same step lately (is the graph up?)'
+        if not self.sensor_tared:
+            return 'the force sensor is not tared yet'
+        if self.controller_mode is None:
+            return 'no controller: nothing on /nac/mode (is nac_controller running?)'
+        return ''
+
+    def request_start(self, run, params, now_wall: float) -> Actions:
+        """Accept a start (readiness checked by the caller): configure, then run."""
+        self.pending = (run, params)
+        self.phase = CONFIGURING
+        self.rcc_configured = False
+        self.configure_since = now_wall
+        actions = Actions(state='CONFIGURING')
+        actions.configure = {'mode': params.controller if params.controller in CONTROLLERS
+                             else None, 'rcc_locked': params.rcc == 'locked'}
+        actions.enable = True
+        return actions
+
+    def configured(self, what: str, ok: bool, message: str = '') -> Actions:
+        """Note the end of a configuration call ('rcc' or 'mode'); a failure fails the start."""
+        if what not in CONFIGURED:
+            raise ValueError(f"configured() takes 'rcc' or 'mode', not '{what}'")
+        actions = Actions()
+        if self.phase != CONFIGURING:
+            return actions
+        if not ok:
+            return self._fail_pending(f'could not set the {CONFIGURED[what]}: {message}')
+        if what == 'rcc':
+            self.rcc_configured = True
+        return actions
+
+    def _fail_pending(self, reason: str) -> Actions:
+        run, _ = self.pending
+        self.pending = None
+        self.run = run
+        self.phase = FINISHED
+        run.fail(reason)
+        return self._finished(Actions(state=self.state_name))
+
+    def _configuration_done(self) -> bool:
+        run, params = self.pending
+        return self.rcc_configured and self.controller_mode == params.controller
+
+    # --- every step ----------------------------------------------------------------------
+    def step(self, stamp_ns: int, pose: np.ndarray, wrench: np.ndarray,
+             now_wall: float) -> Actions:
+        """One synchronised step of sensed data (TCP pose, wrench x, y, z, yaw moment)."""
+        actions = Actions()
+        sense = Sense(t=stamp_ns / NS, pose=pose, wrench=wrench)
+        if self.last_sense is not None and sense.t < self.last_sense.t:
+            self._world_restarted(actions)
+        self.last_sense = sense
+        self.last_sense_wall = now_wall
+        if self.phase == CONFIGURING:
+            if not self._configuration_done():
+                if now_wall - self.configure_since > CONFIGURE_TIMEOUT_S:
+                    run, params = self.pending
+                    return self._fail_pending(
+                        f'the controller did not switch to {params.controller} within '
+                        f'{CONFIGURE_TIMEOUT_S:g} s (mode {self.controller_mode})'
+                        if self.controller_mode != params.controller else
+                        f'the RCC was not set within {CONFIGURE_TIMEOUT_S:g} s')
+                return actions
+            self.run, _ = self.pending
+            self.pending = None
+            self.phase = RUNNING
+            self.throttle.reset()
+            self.gripper = None
+            self.runs += 1
+            self.run.start(sense)
+            # The start result first: a per-assembly recorder opens its file on it.
+            actions.results.append(self.run.result())
+            actions.records.extend(self.run.automaton.history)
+            actions.state = self.state_name
+        if self.phase != RUNNING:
+            return actions
+        command, records = self.run.tick(sense)
+        self.ticks += 1
+        actions.records.extend(records)
+        if records:
+            actions.state = self.state_name
+        self._send(stamp_ns, command, actions)
+        if self.run.finished:
+            self._finished(actions)
+        return actions
+
+    def _send(self, stamp_ns: int, command: Command, actions: Actions) -> None:
+        if command.gripper is not None and command.gripper != self.gripper:
+            self.gripper = command.gripper
+            actions.gripper = command.gripper
+        previous = self.throttle.sent
+        at_ns = self.throttle.decide(stamp_ns, command)
+        if at_ns is None:
+            return
+        actions.command = (at_ns, command)
+        if previous is None or previous[1].enabled != command.enabled:
+            actions.enable = command.enabled
+
+    def _finished(self, actions: Actions) -> Actions:
+        self.phase = FINISHED
+        result = self.run.result()
+        self.last_outcome = result['outcome']
+        actions.results.append(result)
+        actions.state = self.state_name
+        reason = f": {result['reason']}" if result['reason'] else ''
+        line = f"assembly {result['task']} {result['outcome']} in " \
+            f"{result['total_time_s']} s (sim){reason}"
+        actions.log.append(('info' if result['success'] else 'warning', line))
+        return actions
+
+    # --- ends ------------------------------------------------------------------------------
+    def abort(self, reason: str) -> Actions:
+        """Stop the running assembly with outcome 'aborted' (the robot holds)."""
+        if self.phase == CONFIGURING:
+            run, _ = self.pending
+            self.pending = None
+            self.run = run
+            run.abort(reason)
+            return self._finished(Actions())
+        if self.phase != RUNNING:
+            return Actions()
+        self.run.abort(reason)
+        return self._finished(Actions())
+
+    def fail(self, reason: str) -> Actions:
+        """End the running assembly as 'failed' with the reason (the graph broke down)."""
+        if self.phase == CONFIGURING:
+            return self._fail_pending(reason)
+        if self.phase != RUNNING:
+            return Actions()
+        self.run.fail(reason)
+        return self._finished(Actions())
+
+    def watchdog(self, now_wall: float) -> Actions:
+        """Fail a running assembly whose sensed data stopped (wall time)."""
+        if self.phase == RUNNING and self.last_sense_wall is not None \
+                and now_wall - self.last_sense_wall > STALL_S:
+            return self.fail(f'no sensed data for {STALL_S:g} s (the graph stopped)')
+        return Actions()
+
+    def _world_restarted(self, actions: Actions) -> None:
+        """End the run on a simulator reset (failed if still going), re-enable, idle."""
+        if self.phase in (CONFIGURING, RUNNING):
+            ended = self.fail('sim time went backwards (adept_sim reset) during the assembly')
+            actions.results.extend(ended.results)
+            actions.log.extend(ended.log)
+        if self.run is not None or self.phase != IDLE:
+            self.phase = IDLE
+            self.throttle.reset()
+            actions.enable = True
+            actions.state = IDLE

@@ -1,0 +1,62 @@
+"""What the supervisor needs of an assembly (its ASSEMBLY), and the parameters all share.
+
+An automaton module (one per assembly, registered in adept_common.registry) defines
+ASSEMBLY = AssemblySpec(...): the name; its parameter set (a subclass of AssemblyParams,
+declared on the supervisor as `<name>.*`, which adds the common `controller` and `rcc`);
+build(task, params) -> Automaton; figures(automaton) -> dict of result figures.
+"""
+
+from dataclasses import dataclass
+from typing import Callable
+
+from adept_common import registry
+from adept_common.params import param, ParamSet
+from assembly_supervisor.assembly import AssemblyRun
+
+CONTROLLERS = ('nac', 'nac_original', 'ifc')
+RCC_SETTINGS = ('compliant', 'locked')
+
+
+@dataclass(frozen=True)
+class AssemblyParams(ParamSet):
+    """Parameters every assembly has: the control law and the RCC during the assembly."""
+
+    controller: str = param('nac', 'control law while the assembly runs (nac_controller mode)',
+                            choices=CONTROLLERS)
+    rcc: str = param('locked', 'the RCC below the sensor while the assembly runs',
+                     choices=RCC_SETTINGS)
+
+
+@dataclass(frozen=True)
+class AssemblySpec:
+    """An assembly as the supervisor runs it."""
+
+    name: str
+    params: type                  # an AssemblyParams subclass
+    build: Callable               # (task, params) -> Automaton
+    figures: Callable             # automaton -> dict of figures
+    description: str = ''
+
+    def create_params(self, **values) -> AssemblyParams:
+        """Return validated parameters (ParamError on a bad value)."""
+        return self.params.create(**values)
+
+    def run(self, task, params: AssemblyParams) -> AssemblyRun:
+        """Return a fresh AssemblyRun of this assembly on a task."""
+        return AssemblyRun(self.build(task, params), task=self.name, seed=task.seed,
+                           controller=params.controller, rcc=params.rcc,
+                           strategy=getattr(params, 'strategy', ''), figures=self.figures)
+
+
+def load(name: str) -> tuple:
+    """(AssemblySpec, FixtureSpec) of a registered assembly."""
+    return registry.assembly(name), registry.fixture(name)
+
+
+def task_from_json(text: str):
+    """Return the task object of a /scene/task JSON (any registered assembly), or None for none."""
+    import json
+    name = json.loads(text).get('name', '')
+    if not name:
+        return None
+    return registry.fixture(name).task_from_json(text)

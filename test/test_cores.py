@@ -1,0 +1,277 @@
+"""The pure cores under the nodes, directly: command gate, controller cycle, supervisor core,
+command throttle, playback schedule, recording policy, sim clock."""
+
+import numpy as np
+import pytest
+
+from adept_common.resources import share_file
+from adept_common.robot import HOME_Q, RobotModel
+from adept_nac.admittance import default_gains
+from adept_nac.control import default_pd_gains, IdentifiedParams
+from adept_nac.cycle import ControllerCycle
+from adept_sim.gate import CommandGate
+from assembly_records.policy import (assembly_file_name, PolicyError, SimClock, split_path,
+                                     SplitPolicy, TopicSelection, unique_base)
+from assembly_records.schedule import PlaybackSchedule
+from assembly_supervisor.assembly import AssemblyRun
+from assembly_supervisor.automaton import Automaton, Behaviour, Command, State, Transition
+from assembly_supervisor.runner import (CommandThrottle, CONFIGURE_TIMEOUT_S, STALL_S,
+                                        SupervisorCore)
+from assembly_supervisor.spec import AssemblyParams
+
+pytestmark = pytest.mark.unit
+
+MS = 1_000_000
+
+
+# --- the simulator's command gate ---------------------------------------------------------
+def test_gate_applies_fresh_commands_holds_then_stops_safely():
+    gate = CommandGate(hold_steps=2)
+    assert gate.offer(0, 0, [1.0, 2.0, 3.0, 4.0]) == 'fresh'
+    command, change = gate.take()
+    assert list(command) == [1.0, 2.0, 3.0, 4.0] and change is None
+    for _ in range(2):                              # held for hold_steps steps
+        gate.miss()
+        command, change = gate.take()
+        assert list(command) == [1.0, 2.0, 3.0, 4.0] and change is None
+    gate.miss()
+    command, change = gate.take()
+    assert change == 'stop' and gate.safe_stop and not command.any()
+    assert gate.misses == 3
+    assert gate.offer(4 * MS, 4 * MS, [0.5] * 4) == 'fresh'
+    command, change = gate.take()
+    assert change == 'release' and not gate.safe_stop and list(command) == [0.5] * 4
+
+
+def test_gate_counts_late_and_refuses_commands_ahead_of_time():
+    gate = CommandGate(hold_steps=5)
+    assert gate.offer(0, 3 * MS, [0.0] * 4) == 'late' and gate.late == 1
+    assert gate.offer(5 * MS, 3 * MS, [0.0] * 4) == 'ahead' and gate.rejected == 1
+    assert not gate.fresh
+    realtime = CommandGate(hold_steps=5, clock_mode='realtime')
+    assert realtime.offer(0, 3 * MS, [1.0] * 4) == 'fresh'     # any stamp: zero-order hold
+    realtime.take()
+    realtime.realtime_tick()
+    assert realtime.late == 1
+    with pytest.raises(ValueError, match='clock_mode must be one of lockstep, realtime'):
+        CommandGate(hold_steps=1, clock_mode='warp')
+
+
+# --- the controller cycle -------------------------------------------------------------------
+@pytest.fixture(scope='module')
+def cycle_parts():
+    model = RobotModel.from_file(share_file('urdf/adept_one.urdf'))
+    return model, IdentifiedParams.load(share_file('config/identified.yaml'))
+
+
+def make_cycle(cycle_parts, mode='nac'):
+    model, ident = cycle_parts
+    return ControllerCycle(model, ident, pd_gains=default_pd_gains(),
+                           admittance_gains=default_gains(), dt_s=1e-3, mode=mode)
+
+
+def test_cycle_switches_modes_bumplessly_between_cycles(cycle_parts):
+    cycle = make_cycle(cycle_parts)
+    q, qd = np.array(HOME_Q), np.zeros(4)
+    cycle.step(0, q, qd, np.zeros(4))
+    cycle.request_mode('ifc')
+    assert cycle.mode == 'nac'                       # applied at the next cycle, not now
+    out = cycle.step(MS, q, qd, np.zeros(4))
+    assert cycle.mode == 'ifc' and any('mode ifc' in e for e in out.events)
+    np.testing.assert_allclose(cycle.admittance.theta, q)       # restarted at the robot
+    assert np.allclose(out.f_vir, 0.0, atol=1e-9)    # attractor held at the robot: no jump
+    with pytest.raises(ValueError, match="unknown mode 'magic'"):
+        cycle.request_mode('magic')
+
+
+def test_cycle_holds_safely_untared_and_stale_and_restarts_on_a_reset(cycle_parts):
+    cycle = make_cycle(cycle_parts)
+    q, qd = np.array(HOME_Q), np.zeros(4)
+    out = cycle.step(0, q, qd, np.zeros(4), tared=False)
+    assert cycle.safe_hold and any('safe hold' in e for e in out.events)
+    cycle.push_attractor(0, cycle.model.forward_kinematics(q) + [0.05, 0, 0, 0])
+    out = cycle.step(MS, q, qd, np.zeros(4), tared=False)
+    assert out.f_vir is None                           # attractor ignored in the hold
+    out = cycle.step(2 * MS, q, qd, np.zeros(4))
+    assert not cycle.safe_hold and out.f_vir[0] > 0    # released: the spring pulls
+    cycle.wrench_arrived(2 * MS)
+    assert not cycle.is_stale(10 * MS) and cycle.is_stale(23 * MS)
+    out = cycle.step(1 * MS, q, qd, np.zeros(4))       # sim time went back: a reset
+    assert any('simulator reset' in e for e in out.events)
+    assert not cycle.track.pending and not cycle.pending_targets
+
+
+def test_cycle_disabled_gives_zero_effort_and_pd_refuses_an_unreachable_target(cycle_parts):
+    cycle = make_cycle(cycle_parts)
+    q, qd = np.array(HOME_Q), np.zeros(4)
+    cycle.request_enable(False)
+    out = cycle.step(0, q, qd, np.zeros(4))
+    assert not cycle.enabled and not out.command.any()
+    pd = make_cycle(cycle_parts, mode='pd')
+    assert 'unreachable' in pd.push_attractor(0, [5.0, 0.0, 0.2, 0.0])
+    assert 'outside the limits' in pd.push_joint_target(0, [0.0, 0.0, 1.0, 0.0])
+    assert pd.push_attractor(0, pd.model.forward_kinematics(q)) is None
+
+
+# --- the supervisor's command throttle and core ---------------------------------------------
+def test_throttle_sends_only_what_the_controller_cannot_extrapolate():
+    throttle = CommandThrottle(5 * MS)
+    moving = Command(pose=np.array([0.4, 0.3, 0.2, 0.0]), velocity=np.array([0.01, 0, 0, 0]))
+    assert throttle.decide(0, moving) == 5 * MS
+    later = Command(pose=moving.at(0.1), velocity=moving.velocity)
+    assert throttle.decide(100 * MS, later) is None and throttle.skipped == 1
+    turned = Command(pose=later.pose, velocity=np.array([0.0, 0.01, 0, 0]))
+    assert throttle.decide(100 * MS, turned) == 105 * MS
+    pressed = Command(pose=turned.pose, velocity=turned.velocity,
+                      force=np.array([np.nan, np.nan, -20.0, np.nan]))
+    assert throttle.decide(100 * MS, pressed) == 105 * MS     # a force change is sent
+    assert throttle.sent_count == 3
+
+
+class Still(Behaviour):
+    def tick(self, ctx):
+        return Command(pose=np.array(ctx.sense.pose, float))
+
+
+def tiny_run(seconds=0.5):
+    automaton = Automaton('tiny', [
+        State('WAIT', Still(), transitions=[Transition('done', lambda ctx: ctx.t_in_state
+                                                       > seconds, ('END',))]),
+        State('END', outcome='assembled')], 'WAIT', ('assembled',))
+    return AssemblyRun(automaton, task='tiny', seed=0, controller='ifc', rcc='compliant',
+                       strategy='')
+
+
+class Task:
+    name, seed = 'tiny', 0
+
+
+def ready_core():
+    core = SupervisorCore(lead_ns=5 * MS)
+    core.task = Task()
+    core.sensor_tared = True
+    core.controller_mode = 'nac'
+    core.step(0, np.zeros(4), np.zeros(4), 100.0)
+    return core
+
+
+def test_core_reports_why_it_cannot_start():
+    core = SupervisorCore(lead_ns=5 * MS)
+    assert 'reports no fixture, not tiny' in core.not_ready('tiny', 0.0)
+    core.task = Task()
+    assert 'no joint states and wrench' in core.not_ready('tiny', 0.0)
+    core.step(0, np.zeros(4), np.zeros(4), 10.0)
+    assert 'not tared' in core.not_ready('tiny', 10.5)
+    core.sensor_tared = True
+    assert 'nothing on /nac/mode' in core.not_ready('tiny', 10.5)
+    core.controller_mode = 'nac'
+    assert core.not_ready('tiny', 10.5) == ''
+    assert 'lately' in core.not_ready('tiny', 12.0)           # data older than 1 s
+
+
+def test_core_configures_then_runs_then_reports():
+    core = ready_core()
+    params = AssemblyParams.create(controller='ifc', rcc='compliant')
+    actions = core.request_start(tiny_run(), params, 100.0)
+    assert actions.configure == {'mode': 'ifc', 'rcc_locked': False}
+    assert core.state_name == 'CONFIGURING' and 'running' in core.not_ready('tiny', 100.0)
+    assert not core.step(MS, np.zeros(4), np.zeros(4), 100.0).results   # not configured
+    core.configured('rcc', True)
+    assert not core.step(2 * MS, np.zeros(4), np.zeros(4), 100.0).results   # mode still nac
+    core.controller_mode = 'ifc'
+    actions = core.step(3 * MS, np.zeros(4), np.zeros(4), 100.0)
+    assert actions.results[0]['outcome'] is None and actions.results[0]['controller'] == 'ifc'
+    assert actions.command is not None and actions.command[0] == 8 * MS   # the lead
+    t, ended = 3 * MS, []
+    while not ended:
+        t += MS
+        ended = core.step(t, np.zeros(4), np.zeros(4), 100.0).results
+    assert ended[-1]['outcome'] == 'assembled' and ended[-1]['rcc'] == 'compliant'
+    assert not core.running and core.state_name == 'END'
+
+
+def test_core_fails_a_start_it_cannot_configure_and_a_run_whose_data_stop():
+    core = ready_core()
+    core.request_start(tiny_run(), AssemblyParams.create(controller='ifc'), 100.0)
+    ended = core.step(MS, np.zeros(4), np.zeros(4), 100.0 + CONFIGURE_TIMEOUT_S + 1.0)
+    assert ended.results[-1]['outcome'] == 'failed'
+    assert 'did not switch to ifc' in ended.results[-1]['reason']
+    core = ready_core()
+    core.request_start(tiny_run(), AssemblyParams.create(), 100.0)
+    refused = core.configured('rcc', False, 'no service')
+    assert 'could not set the RCC: no service' in refused.results[-1]['reason']
+    core = ready_core()
+    core.request_start(tiny_run(seconds=100.0), AssemblyParams.create(), 100.0)
+    core.configured('rcc', True)
+    core.step(MS, np.zeros(4), np.zeros(4), 100.0)
+    assert core.watchdog(100.0 + STALL_S / 2).results == []
+    stalled = core.watchdog(100.0 + STALL_S + 0.1).results
+    assert stalled[-1]['outcome'] == 'failed' and 'no sensed data' in stalled[-1]['reason']
+
+
+def test_core_ends_the_run_on_a_simulator_reset_and_on_abort():
+    core = ready_core()
+    core.request_start(tiny_run(seconds=100.0), AssemblyParams.create(), 100.0)
+    core.configured('rcc', True)
+    core.step(10 * MS, np.zeros(4), np.zeros(4), 100.0)
+    actions = core.step(5 * MS, np.zeros(4), np.zeros(4), 100.0)     # time went back
+    assert actions.results[-1]['outcome'] == 'failed' and actions.state == 'IDLE'
+    assert actions.enable is True and 'adept_sim reset' in actions.results[-1]['reason']
+    core.request_start(tiny_run(seconds=100.0), AssemblyParams.create(), 100.0)
+    core.configured('rcc', True)
+    core.step(6 * MS, np.zeros(4), np.zeros(4), 100.0)
+    aborted = core.abort('by the user').results[-1]
+    assert aborted['outcome'] == 'aborted' and aborted['reason'] == 'by the user'
+    assert core.abort('again').results == []
+
+
+# --- the player's schedule and the recorder's policy ----------------------------------------
+def test_playback_schedule_scales_holds_and_rebases():
+    schedule = PlaybackSchedule(rate=2.0, bag0_ns=10 * 10**9, wall0=100.0,
+                                clock_period_ns=10 * MS)
+    assert schedule.due(11 * 10**9) == pytest.approx(100.5)        # 1 s of bag at rate 2
+    schedule.hold(3.0)
+    assert schedule.due(11 * 10**9) == pytest.approx(103.5)
+    schedule.rebase(12 * 10**9, 200.0)
+    assert schedule.due(12 * 10**9) == pytest.approx(200.0)
+    ticks = schedule.clocks_until(10 * 10**9 + 25 * MS)
+    assert ticks == [10 * 10**9, 10 * 10**9 + 10 * MS, 10 * 10**9 + 20 * MS]
+    assert schedule.clocks_until(10 * 10**9 + 35 * MS, wall_now=0.0) == []   # none due yet
+    with pytest.raises(ValueError):
+        PlaybackSchedule(rate=0.0, bag0_ns=0, wall0=0.0)
+
+
+def test_topic_selection_split_and_names(tmp_path):
+    selection = TopicSelection.create(regex='/fast.*', exclude=['/fast_x'])
+    assert selection.selected('/fast_a') and not selection.selected('/fast_x')
+    assert not selection.selected('/slow')
+    assert TopicSelection.create().selected('/anything')
+    assert TopicSelection.create(topics=['/a'], exclude_regex='^/a$').selected('/a') is False
+    with pytest.raises(PolicyError, match='regex: bad regex'):
+        TopicSelection.create(regex='([')
+    split = SplitPolicy(size_mb=0.001, duration_s=2.0)
+    assert split.due(2000, 0, 0) and not split.due(10, 0, 10**9)
+    assert split.due(10, 0, 3 * 10**9)
+    with pytest.raises(PolicyError, match='split_size_mb must be >= 0'):
+        SplitPolicy(size_mb=-1.0)
+    base = unique_base(str(tmp_path), 'run', now=1_000_000.25)
+    (tmp_path / f'{base}.mcap').write_bytes(b'')
+    assert unique_base(str(tmp_path), 'run', now=1_000_000.25) == f'{base}-2'
+    assert split_path('out', base, 0).endswith(f'{base}.mcap')
+    assert split_path('out', base, 2).endswith(f'{base}_2.mcap')
+    assert assembly_file_name({'task': 'sun_gear', 'seed': 7}) == 'sun_gear_seed7'
+
+
+def test_sim_clock_interpolates_between_ticks_and_never_goes_back():
+    wall = [0]
+    clock = SimClock(wall_clock=lambda: wall[0])
+    assert clock.now() == 0
+    clock.tick(1_000 * MS)
+    wall[0] = 10 * MS                          # 10 ms of wall time later
+    clock.tick(1_010 * MS)                      # 10 ms of sim: rate stays 1
+    wall[0] = 15 * MS
+    assert clock.now() == 1_015 * MS
+    wall[0] = 40 * MS                           # past the next expected tick: capped
+    assert clock.now() == 1_020 * MS
+    clock.tick(5 * MS)                          # a simulator reset
+    assert clock.now() >= 5 * MS
