@@ -1,1 +1,1 @@
-"""Control of the AdeptOne: robot model, control laws, identification (pure core) and nodes."""
+"""Control of the AdeptOne: NAC and IFC laws, joint PD, the controller cycle and its node."""

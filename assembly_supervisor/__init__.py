@@ -1,1 +1,1 @@
-"""The task level: automata, assemblies, recording, bring-up and the demo."""
+"""The task level: the hybrid-automaton engine, behaviours, assemblies, the supervisor node."""

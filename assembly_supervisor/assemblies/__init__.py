@@ -1,1 +1,1 @@
-"""assembly_supervisor/assemblies."""
+"""The registered assemblies, one automaton module each (adept_common.registry)."""
