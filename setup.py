@@ -16,6 +16,7 @@ EXECUTABLES = {
     'bag': 'assembly_records.bag_cli:main',
     'bringup': 'assembly_rigs.bringup:main',
     'demo': 'assembly_rigs.demo:main',
+    'campaign': 'assembly_rigs.campaign:main',
 }
 PACKAGES = ('adept_common', 'adept_sim', 'adept_nac', 'assembly_supervisor', 'assembly_records',
             'assembly_rigs')

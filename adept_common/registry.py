@@ -45,6 +45,10 @@ class Registration:
 BUILTIN = (
     Registration('peg_in_hole', 'adept_sim.fixtures.peg_in_hole',
                  'assembly_supervisor.assemblies.peg_in_hole'),
+    Registration('forward_clutch', 'adept_sim.fixtures.forward_clutch',
+                 'assembly_supervisor.assemblies.forward_clutch'),
+    Registration('sun_gear', 'adept_sim.fixtures.sun_gear',
+                 'assembly_supervisor.assemblies.sun_gear'),
 )
 
 

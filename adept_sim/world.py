@@ -120,6 +120,7 @@ class AdeptWorld:
         self.part_collision = (1, 0xFFFF)
         self._z_friction_prev_n = 0.0
         self._external = None
+        self._step_hooks = []
         self.last_output = np.zeros(4)
         self.reset()
 
@@ -268,9 +269,20 @@ class AdeptWorld:
                                        physicsClientId=c)[4]
             pb.applyExternalForce(self.robot, link, force.tolist(), position, pb.WORLD_FRAME,
                                   physicsClientId=c)
+        for hook in self._step_hooks:
+            hook()
         pb.stepSimulation(physicsClientId=c)
         applied = pb.getJointState(self.robot, self.arm[2], physicsClientId=c)[3]
         self._z_friction_prev_n = 0.0 if self.braked else applied
+
+    def add_step_hook(self, hook) -> None:
+        """Call hook() before every physics step (a fixture's load-dependent friction)."""
+        self._step_hooks.append(hook)
+
+    def remove_step_hook(self, hook) -> None:
+        """Stop calling a hook added by add_step_hook."""
+        if hook in self._step_hooks:
+            self._step_hooks.remove(hook)
 
     def consume_external_force(self) -> None:
         """Stop applying the external force set by apply_external_force."""
@@ -312,6 +324,7 @@ class AdeptWorld:
             mass, collision, visual, basePosition=position, baseOrientation=orientation,
             baseInertialFramePosition=inertial.tolist(), physicsClientId=c)
         pb.resetBaseVelocity(self.free_part, state[6], state[7], physicsClientId=c)
+        pb.changeVisualShape(self.free_part, -1, rgbaColor=self.part.rgba, physicsClientId=c)
         pb.setCollisionFilterGroupMask(self.free_part, -1, *self.part_collision,
                                        physicsClientId=c)
         pb.changeDynamics(self.free_part, -1, lateralFriction=self._part_friction,
@@ -415,8 +428,10 @@ def part_shapes(client: int, part: Part) -> tuple:
         shapeTypes=kinds, halfExtents=halves, radii=radii, lengths=lengths,
         collisionFramePositions=positions, collisionFrameOrientations=orientations,
         physicsClientId=client)
+    # No rgbaColors here: PyBullet 3.2.7 crashes (segmentation fault) in
+    # createVisualShapeArray with colours for 17 or more shapes; release_part colours the body.
     visual = pb.createVisualShapeArray(
         shapeTypes=kinds, halfExtents=halves, radii=radii, lengths=lengths,
         visualFramePositions=positions, visualFrameOrientations=orientations,
-        rgbaColors=[list(part.rgba)] * len(kinds), physicsClientId=client)
+        physicsClientId=client)
     return collision, visual

@@ -18,7 +18,8 @@ import numpy as np
 from adept_common.params import ParamError
 from adept_common.robot import HOME_Q
 from adept_common.timebase import ns_to_seconds, seconds_to_ns
-from adept_nac.admittance import default_gains, ForceOverride
+from adept_nac.admittance import (AdmittanceGains, DEFAULT_ADMITTANCE, default_gains,
+                                  ForceOverride)
 from adept_sim.world import WorldError
 from assembly_rigs.closed_loop import ClosedLoop
 from assembly_supervisor.runner import SupervisorCore
@@ -93,7 +94,8 @@ def run_offline(task: str, seed: int, values: dict = None, *, noise: bool = True
     wall0 = time.perf_counter()
     try:
         step = 0
-        _apply(core.request_start(spec.run(task_obj, params), params, 0.0), loop, core)
+        _apply(core.request_start(spec.run(task_obj, params), params, 0.0,
+                                  settings=spec.controller_settings(params)), loop, core)
         while True:
             core.controller_mode = loop.cycle.mode
             q, qd, f_env = loop.sense()
@@ -124,12 +126,24 @@ def run_offline(task: str, seed: int, values: dict = None, *, noise: bool = True
         loop.close()
 
 
+def gains_from_settings(settings: dict) -> AdmittanceGains:
+    """Return the AdmittanceGains nac_controller builds from these parameter values."""
+    values = dict(DEFAULT_ADMITTANCE, **settings)
+    return AdmittanceGains.create(k_vir=values['k_vir'], b_vir=values['b_vir'],
+                                  kp=values['nac_kp'], kv=values['nac_kv'],
+                                  max_distance=values['max_distance'],
+                                  max_wrench=values['max_wrench'])
+
+
 def _apply(actions, loop: ClosedLoop, core: SupervisorCore) -> None:
     """Do what the supervisor core asked, as the node graph would (without messaging)."""
     if actions.configure is not None:
-        if actions.configure['mode'] is not None:
-            loop.cycle.request_mode(actions.configure['mode'])
-        loop.world.set_rcc_locked(actions.configure['rcc_locked'])
+        configure = actions.configure
+        loop.cycle.request_mode(configure['mode'])
+        if configure['settings']:
+            loop.cycle.request_admittance(gains_from_settings(configure['settings']))
+        core.configured('controller', True)
+        loop.world.set_rcc_locked(configure['rcc_locked'])
         core.configured('rcc', True)
     if actions.command is not None:
         at_ns, command = actions.command

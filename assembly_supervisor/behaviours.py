@@ -440,3 +440,186 @@ class Approach(Behaviour):
         fraction = travelled / length
         velocity = delta / length * self.speed
         return Command(pose=self.hold + delta * fraction, velocity=velocity)
+
+
+def triangle(phase: float, amplitude: float) -> tuple:
+    """(offset, sign of motion) of a triangle wave of this amplitude at a phase (rad of travel).
+
+    Starts at 0 moving up, turns at +amplitude and -amplitude.
+    """
+    period = 4 * amplitude
+    phase = (phase + amplitude) % period
+    if phase < 2 * amplitude:
+        return phase - amplitude, 1.0
+    return 3 * amplitude - phase, -1.0
+
+
+class SpiralYawSearch(Behaviour):
+    """The thesis' blind 3-D search (4.3.1): an x-y spiral and a yaw oscillation, z on a spring.
+
+    z: the attractor goes down from the entry height at descent_speed_m_s to depth_z (an
+    absolute height, well below the part) and stays there, so that a soft virtual spring
+    presses, with no switching law (the ramp keeps the landing gentle). x-y: an Archimedean
+    spiral of pitch_m (no wider than the assembly tolerance, so every voxel is visited) around
+    centre_xy out to radius_m at speed_m_s, started again from the centre each time it is
+    exhausted (the soft springs let the robot deviate, so one pass is not exhaustive); the
+    passes are counted in memory['search_cycles']. yaw: a triangle wave of amplitude_rad
+    around the entry yaw at rate_rad_s. progress(ctx) is called every tick (the assembly's
+    depth bookkeeping).
+    """
+
+    STATUSES = ()
+
+    def __init__(self, *, centre_xy, depth_z, radius_m: float, pitch_m: float,
+                 speed_m_s: float, amplitude_rad: float, rate_rad_s: float,
+                 descent_speed_m_s: float = 0.02, progress=None) -> None:
+        super().__init__()
+        self.centre_xy = centre_xy
+        self.depth_z = depth_z
+        self.descent = float(descent_speed_m_s)
+        self.path = SpiralPath(pitch_m, radius_m)
+        self.speed = float(speed_m_s)
+        self.amplitude = float(amplitude_rad)
+        self.rate = float(rate_rad_s)
+        self.progress = progress
+        self.s = 0.0
+        self.last_t = None
+        self.yaw0 = 0.0
+
+    def start(self, ctx: Context) -> None:
+        """Start at the centre of the spiral with the yaw the robot has."""
+        super().start(ctx)
+        self.s = 0.0
+        self.last_t = ctx.sense.t
+        self.yaw0 = float(ctx.sense.pose[3])
+        ctx.memory.setdefault('search_cycles', 0)
+
+    def tick(self, ctx: Context) -> Command:
+        """Advance along the spiral and the yaw wave."""
+        if self.progress is not None:
+            self.progress(ctx)
+        self.s += self.speed * max(0.0, ctx.sense.t - self.last_t)
+        self.last_t = ctx.sense.t
+        if self.path.exhausted(self.s):
+            self.s = 0.0
+            ctx.memory['search_cycles'] += 1
+        xy = np.asarray(self.centre_xy(ctx) if callable(self.centre_xy) else self.centre_xy,
+                        float) + self.path.point(self.s)
+        offset, sign = triangle(self.rate * (ctx.sense.t - self.t0), self.amplitude)
+        velocity = np.zeros(4)
+        velocity[:2] = self.path.tangent(self.s) * self.speed
+        velocity[3] = sign * self.rate
+        z = self.hold[2] - self.descent * (ctx.sense.t - self.t0)
+        if z > self.depth_z:
+            velocity[2] = -self.descent
+        else:
+            z = self.depth_z
+        return Command(pose=np.array([xy[0], xy[1], z, self.yaw0 + offset]),
+                       velocity=velocity)
+
+
+class YawHunt(Behaviour):
+    """Yaw hunting (thesis 4.4.1): clockwise one pitch, counter-clockwise two, repeated.
+
+    z: the attractor ramps down at descent_speed_m_s to depth_z (a light press on a soft
+    spring); x-y: a small spiral around centre_xy. yaw: from the entry yaw (or the one stored
+    in memory['hunt'] on a resume), moves of pitch_rad clockwise (negative) then 2 pitch_rad
+    counter-clockwise at rate_rad_s, repeated; past ccw_limit_rad of net counter-clockwise
+    travel the pattern starts again from the entry yaw (the flange's limit). memory['hunt']
+    keeps the pattern's place (a recovery resumes it); memory['hunts'] counts the cycles;
+    `clockwise` is true while the current move is clockwise. status 'exhausted' after
+    max_cycles cycles.
+    """
+
+    STATUSES = ('exhausted',)
+
+    def __init__(self, *, centre_xy, depth_z, pitch_rad: float, rate_rad_s: float,
+                 ccw_limit_rad: float, spiral_radius_m: float, spiral_pitch_m: float,
+                 spiral_speed_m_s: float, descent_speed_m_s: float,
+                 max_cycles: int = 1000) -> None:
+        super().__init__()
+        self.centre_xy = centre_xy
+        self.depth_z = depth_z
+        self.pitch = float(pitch_rad)
+        self.rate = float(rate_rad_s)
+        self.ccw_limit = float(ccw_limit_rad)
+        self.spiral = SpiralPath(spiral_pitch_m, spiral_radius_m)
+        self.spiral_length = math.pi * spiral_radius_m ** 2 / spiral_pitch_m
+        self.spiral_speed = float(spiral_speed_m_s)
+        self.descent = float(descent_speed_m_s)
+        self.max_cycles = int(max_cycles)
+        self.clockwise = True
+        self.last_t = None
+
+    def start(self, ctx: Context) -> None:
+        """Start (or resume) the pattern from the stored place."""
+        super().start(ctx)
+        hunt = ctx.memory.get('hunt')
+        if hunt is None:
+            hunt = ctx.memory['hunt'] = {'yaw0': float(ctx.sense.pose[3]), 'travel': 0.0,
+                                         's': 0.0}
+        ctx.memory.setdefault('hunts', 0)
+        self.last_t = ctx.sense.t
+
+    def tick(self, ctx: Context) -> Command:
+        """Advance the yaw pattern, the spiral and the descent."""
+        hunt = ctx.memory['hunt']
+        dt = max(0.0, ctx.sense.t - self.last_t)
+        self.last_t = ctx.sense.t
+        hunt['travel'] += self.rate * dt             # yaw travelled in the pattern (rad)
+        cycle = 3 * self.pitch
+        cycles, along = divmod(hunt['travel'], cycle)
+        if along < self.pitch:                       # clockwise one pitch
+            offset, self.clockwise = cycles * self.pitch - along, True
+        else:                                        # counter-clockwise two
+            offset, self.clockwise = cycles * self.pitch - self.pitch + (along - self.pitch), \
+                False
+        if cycles > ctx.memory['hunts']:
+            ctx.memory['hunts'] = int(cycles)
+        if offset > self.ccw_limit:                  # the flange's limit: from the top again
+            hunt['travel'] = 0.0
+            offset = 0.0
+        if cycles >= self.max_cycles:
+            self.status = 'exhausted'
+        hunt['s'] = (hunt['s'] + self.spiral_speed * dt) % self.spiral_length
+        xy = np.asarray(self.centre_xy, float) + self.spiral.point(hunt['s'])
+        z = self.hold[2] - self.descent * (ctx.sense.t - self.t0)
+        velocity = np.zeros(4)
+        velocity[:2] = self.spiral.tangent(hunt['s']) * self.spiral_speed
+        velocity[3] = -self.rate if self.clockwise else self.rate
+        if z > self.depth_z:
+            velocity[2] = -self.descent
+        else:
+            z = self.depth_z
+        return Command(pose=np.array([xy[0], xy[1], z, hunt['yaw0'] + offset]),
+                       velocity=velocity)
+
+
+class ScrewIn(Behaviour):
+    """Rotation coordinated with descent (thesis 4.4.1): yaw and z attractors move together.
+
+    The attractor turns clockwise at rate_rad_s and goes down at speed_m_s, from the robot's
+    pose on entry, to depth_z at most; the springs let the robot comply with the mesh.
+    """
+
+    STATUSES = ()
+
+    def __init__(self, *, rate_rad_s: float, speed_m_s: float, depth_z) -> None:
+        super().__init__()
+        self.rate = float(rate_rad_s)
+        self.speed = float(speed_m_s)
+        self.depth_z = depth_z
+
+    def tick(self, ctx: Context) -> Command:
+        """Turn and go down together."""
+        dt = ctx.sense.t - self.t0
+        pose = self.hold.copy()
+        velocity = np.zeros(4)
+        pose[3] -= self.rate * dt
+        velocity[3] = -self.rate
+        pose[2] -= self.speed * dt
+        if pose[2] > self.depth_z:
+            velocity[2] = -self.speed
+        else:
+            pose[2] = self.depth_z
+        return Command(pose=pose, velocity=velocity)

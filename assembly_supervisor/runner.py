@@ -30,7 +30,7 @@ STALL_S = 5.0
 # The controller and the RCC must be configured within this (wall time) of a start.
 CONFIGURE_TIMEOUT_S = 10.0
 IDLE, CONFIGURING, RUNNING, FINISHED = 'IDLE', 'CONFIGURING', 'RUNNING', 'FINISHED'
-CONFIGURED = {'rcc': 'RCC', 'mode': 'controller mode'}
+CONFIGURED = {'rcc': 'RCC', 'controller': 'controller mode and gains'}
 
 
 class CommandThrottle:
@@ -97,6 +97,7 @@ class SupervisorCore:
         self.run = None                  # the AssemblyRun (current or last)
         self.pending = None              # (AssemblyRun, params) while configuring
         self.rcc_configured = False
+        self.controller_configured = False
         self.configure_since = None
         self.gripper = None
         self.runs = 0
@@ -133,15 +134,22 @@ class SupervisorCore:
             return 'no controller: nothing on /nac/mode (is nac_controller running?)'
         return ''
 
-    def request_start(self, run, params, now_wall: float) -> Actions:
-        """Accept a start (readiness checked by the caller): configure, then run."""
+    def request_start(self, run, params, now_wall: float, *, settings: dict = None) -> Actions:
+        """Accept a start (readiness checked by the caller): configure, then run.
+
+        settings: the controller's gains for this assembly (nac_controller parameter names),
+        set with its mode in one atomic call.
+        """
+        if params.controller not in CONTROLLERS:
+            raise ValueError(f'controller {params.controller} is not one of {CONTROLLERS}')
         self.pending = (run, params)
         self.phase = CONFIGURING
         self.rcc_configured = False
+        self.controller_configured = False
         self.configure_since = now_wall
         actions = Actions(state='CONFIGURING')
-        actions.configure = {'mode': params.controller if params.controller in CONTROLLERS
-                             else None, 'rcc_locked': params.rcc == 'locked'}
+        actions.configure = {'mode': params.controller, 'rcc_locked': params.rcc == 'locked',
+                             'settings': dict(settings or {})}
         actions.enable = True
         return actions
 
@@ -156,6 +164,8 @@ class SupervisorCore:
             return self._fail_pending(f'could not set the {CONFIGURED[what]}: {message}')
         if what == 'rcc':
             self.rcc_configured = True
+        else:
+            self.controller_configured = True
         return actions
 
     def _fail_pending(self, reason: str) -> Actions:
@@ -168,7 +178,8 @@ class SupervisorCore:
 
     def _configuration_done(self) -> bool:
         run, params = self.pending
-        return self.rcc_configured and self.controller_mode == params.controller
+        return self.rcc_configured and self.controller_configured \
+            and self.controller_mode == params.controller
 
     # --- every step ----------------------------------------------------------------------
     def step(self, stamp_ns: int, pose: np.ndarray, wrench: np.ndarray,
@@ -184,11 +195,14 @@ class SupervisorCore:
             if not self._configuration_done():
                 if now_wall - self.configure_since > CONFIGURE_TIMEOUT_S:
                     run, params = self.pending
-                    return self._fail_pending(
-                        f'the controller did not switch to {params.controller} within '
-                        f'{CONFIGURE_TIMEOUT_S:g} s (mode {self.controller_mode})'
-                        if self.controller_mode != params.controller else
-                        f'the RCC was not set within {CONFIGURE_TIMEOUT_S:g} s')
+                    if not self.rcc_configured:
+                        what = 'the RCC was not set'
+                    elif not self.controller_configured:
+                        what = 'the controller did not take its gains'
+                    else:
+                        what = (f'the controller did not switch to {params.controller} '
+                                f'(mode {self.controller_mode})')
+                    return self._fail_pending(f'{what} within {CONFIGURE_TIMEOUT_S:g} s')
                 return actions
             self.run, _ = self.pending
             self.pending = None

@@ -3,7 +3,10 @@
 An automaton module (one per assembly, registered in adept_common.registry) defines
 ASSEMBLY = AssemblySpec(...): the name; its parameter set (a subclass of AssemblyParams,
 declared on the supervisor as `<name>.*`, which adds the common `controller` and `rcc`);
-build(task, params) -> Automaton; figures(automaton) -> dict of result figures.
+build(task, params) -> Automaton; figures(automaton) -> dict of result figures; and
+optionally controller_settings(params) -> the nac_controller gains the assembly runs with
+(the controller's defaults otherwise), set at every start so that no assembly inherits
+another's gains.
 """
 
 from dataclasses import dataclass
@@ -11,6 +14,7 @@ from typing import Callable
 
 from adept_common import registry
 from adept_common.params import param, ParamSet
+from adept_nac.admittance import DEFAULT_ADMITTANCE
 from assembly_supervisor.assembly import AssemblyRun
 
 CONTROLLERS = ('nac', 'nac_original', 'ifc')
@@ -27,6 +31,18 @@ class AssemblyParams(ParamSet):
                      choices=RCC_SETTINGS)
 
 
+def default_controller_settings(params: 'AssemblyParams') -> dict:
+    """Return the controller's default admittance gains (nac_controller parameter names)."""
+    return {name: list(value) for name, value in DEFAULT_ADMITTANCE.items()}
+
+
+def settings_with(**overrides) -> dict:
+    """Return the default admittance gains, some replaced (for controller_settings)."""
+    settings = default_controller_settings(None)
+    settings.update({name: [float(v) for v in value] for name, value in overrides.items()})
+    return settings
+
+
 @dataclass(frozen=True)
 class AssemblySpec:
     """An assembly as the supervisor runs it."""
@@ -36,6 +52,9 @@ class AssemblySpec:
     build: Callable               # (task, params) -> Automaton
     figures: Callable             # automaton -> dict of figures
     description: str = ''
+    controller_settings: Callable = default_controller_settings   # params -> gains dict
+    # The figure a campaign's table reports as the row's time (a figure or a result field).
+    table_time: str = 'total_time_s'
 
     def create_params(self, **values) -> AssemblyParams:
         """Return validated parameters (ParamError on a bad value)."""

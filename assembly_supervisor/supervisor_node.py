@@ -19,7 +19,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
+from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import String
@@ -75,8 +75,8 @@ class SupervisorNode(Node):
         self.enable_client = self.create_client(SetBool, '/nac/enable')
         self.gripper_client = self.create_client(SetBool, '/adept_sim/gripper')
         self.rcc_client = self.create_client(SetBool, '/adept_sim/rcc_lock')
-        self.mode_client = self.create_client(SetParameters,
-                                              f'/{CONTROLLER_NODE}/set_parameters')
+        self.mode_client = self.create_client(SetParametersAtomically,
+                                              f'/{CONTROLLER_NODE}/set_parameters_atomically')
         self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
         self.wrench_layouts = {BASE_FRAME: wrench_stamped_layout(BASE_FRAME)}
         self.sync = StampSync(('joints', 'wrench'), self._on_step)
@@ -153,8 +153,10 @@ class SupervisorNode(Node):
             response.message = f'refused: {reason}'
             self.get_logger().warning(response.message)
             return response
-        run = self.assemblies[name].run(self.core.task, params)
-        self._act(self.core.request_start(run, params, time.monotonic()))
+        spec = self.assemblies[name]
+        run = spec.run(self.core.task, params)
+        self._act(self.core.request_start(run, params, time.monotonic(),
+                                          settings=spec.controller_settings(params)))
         strategy = getattr(params, 'strategy', '')
         details = self.core.task.describe()
         response.message = (f'{name} started: seed {self.core.task.seed}'
@@ -186,21 +188,27 @@ class SupervisorNode(Node):
                                                     and f.result().success,
                                                     f.result().message if f.result() else ''))
 
-    def _set_mode(self, mode: str) -> None:
+    def _configure_controller(self, mode: str, settings: dict) -> None:
+        """Set nac_controller's mode and gains in one atomic call (its own validation)."""
         if not self.mode_client.service_is_ready():
-            self._act(self.core.configured('mode', False,
-                                           f'/{CONTROLLER_NODE}/set_parameters is not '
-                                           'available'))
+            self._act(self.core.configured('controller', False,
+                                           f'/{CONTROLLER_NODE}/set_parameters_atomically is '
+                                           'not available'))
             return
-        value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=mode)
-        future = self.mode_client.call_async(SetParameters.Request(
-            parameters=[ParameterMsg(name='mode', value=value)]))
+        parameters = [ParameterMsg(name='mode', value=ParameterValue(
+            type=ParameterType.PARAMETER_STRING, string_value=mode))]
+        for name, value in settings.items():
+            parameters.append(ParameterMsg(name=name, value=ParameterValue(
+                type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                double_array_value=[float(v) for v in value])))
+        future = self.mode_client.call_async(SetParametersAtomically.Request(
+            parameters=parameters))
 
         def done(f):
             result = f.result()
-            if result is None or not result.results or not result.results[0].successful:
-                reason = result.results[0].reason if result and result.results else 'no answer'
-                self._act(self.core.configured('mode', False, reason))
+            ok = result is not None and result.result.successful
+            self._act(self.core.configured('controller', ok,
+                                           result.result.reason if result else 'no answer'))
         future.add_done_callback(done)
 
     # --- the control cycle -------------------------------------------------------------
@@ -212,8 +220,8 @@ class SupervisorNode(Node):
     def _act(self, actions) -> None:
         """Carry out what the core decided: configure, publish, send, call, log."""
         if actions.configure is not None:
-            if actions.configure['mode'] is not None:
-                self._set_mode(actions.configure['mode'])
+            self._configure_controller(actions.configure['mode'],
+                                       actions.configure['settings'])
             self._call(self.rcc_client, actions.configure['rcc_locked'],
                        done=lambda ok, message: self._act(self.core.configured('rcc', ok,
                                                                                message)))

@@ -172,11 +172,14 @@ def test_core_reports_why_it_cannot_start():
 def test_core_configures_then_runs_then_reports():
     core = ready_core()
     params = AssemblyParams.create(controller='ifc', rcc='compliant')
-    actions = core.request_start(tiny_run(), params, 100.0)
-    assert actions.configure == {'mode': 'ifc', 'rcc_locked': False}
+    actions = core.request_start(tiny_run(), params, 100.0, settings={'k_vir': [1.0] * 4})
+    assert actions.configure == {'mode': 'ifc', 'rcc_locked': False,
+                                 'settings': {'k_vir': [1.0] * 4}}
     assert core.state_name == 'CONFIGURING' and 'running' in core.not_ready('tiny', 100.0)
     assert not core.step(MS, np.zeros(4), np.zeros(4), 100.0).results   # not configured
     core.configured('rcc', True)
+    assert not core.step(MS, np.zeros(4), np.zeros(4), 100.0).results   # no gains yet
+    core.configured('controller', True)
     assert not core.step(2 * MS, np.zeros(4), np.zeros(4), 100.0).results   # mode still nac
     core.controller_mode = 'ifc'
     actions = core.step(3 * MS, np.zeros(4), np.zeros(4), 100.0)
@@ -193,6 +196,8 @@ def test_core_configures_then_runs_then_reports():
 def test_core_fails_a_start_it_cannot_configure_and_a_run_whose_data_stop():
     core = ready_core()
     core.request_start(tiny_run(), AssemblyParams.create(controller='ifc'), 100.0)
+    core.configured('rcc', True)
+    core.configured('controller', True)
     ended = core.step(MS, np.zeros(4), np.zeros(4), 100.0 + CONFIGURE_TIMEOUT_S + 1.0)
     assert ended.results[-1]['outcome'] == 'failed'
     assert 'did not switch to ifc' in ended.results[-1]['reason']
@@ -203,6 +208,7 @@ def test_core_fails_a_start_it_cannot_configure_and_a_run_whose_data_stop():
     core = ready_core()
     core.request_start(tiny_run(seconds=100.0), AssemblyParams.create(), 100.0)
     core.configured('rcc', True)
+    core.configured('controller', True)
     core.step(MS, np.zeros(4), np.zeros(4), 100.0)
     assert core.watchdog(100.0 + STALL_S / 2).results == []
     stalled = core.watchdog(100.0 + STALL_S + 0.1).results
@@ -213,12 +219,14 @@ def test_core_ends_the_run_on_a_simulator_reset_and_on_abort():
     core = ready_core()
     core.request_start(tiny_run(seconds=100.0), AssemblyParams.create(), 100.0)
     core.configured('rcc', True)
+    core.configured('controller', True)
     core.step(10 * MS, np.zeros(4), np.zeros(4), 100.0)
     actions = core.step(5 * MS, np.zeros(4), np.zeros(4), 100.0)     # time went back
     assert actions.results[-1]['outcome'] == 'failed' and actions.state == 'IDLE'
     assert actions.enable is True and 'adept_sim reset' in actions.results[-1]['reason']
     core.request_start(tiny_run(seconds=100.0), AssemblyParams.create(), 100.0)
     core.configured('rcc', True)
+    core.configured('controller', True)
     core.step(6 * MS, np.zeros(4), np.zeros(4), 100.0)
     aborted = core.abort('by the user').results[-1]
     assert aborted['outcome'] == 'aborted' and aborted['reason'] == 'by the user'

@@ -165,8 +165,9 @@ def test_supervisor_refuses_to_start_without_a_ready_graph(node):
 
 @pytest.mark.parametrize('node', [sim], indirect=True)
 def test_sim_refuses_bad_task_variants(node):
+    from adept_common import registry
     assert refused(node, 'task', 'jigsaw') == \
-        "task must be '' or one of peg_in_hole; got 'jigsaw'"
+        f"task must be '' or one of {', '.join(registry.names())}; got 'jigsaw'"
     assert node.set_parameters([Parameter('task', value='peg_in_hole')])[0].successful
     assert 'does not fit' in refused(node, 'peg_in_hole.hole_diameters', [0.04])
     assert 'peg_in_hole.layers out of range' in refused(node, 'peg_in_hole.layers', 7)

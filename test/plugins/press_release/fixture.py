@@ -4,8 +4,8 @@ from dataclasses import dataclass
 import json
 
 from adept_common.params import param, ParamSet
-from adept_sim.fixtures import (box_shape, FixtureSpec, GROUP_PART, GROUP_STATIC,
-                                static_box)
+from adept_sim.fixtures import (box_shape, FixtureError, FixtureSpec, GROUP_PART,
+                                GROUP_STATIC, static_box)
 from adept_sim.parts import PEG
 
 HOME_TOOL_M = (0.425, 0.375, 0.21)        # the tool point at the home pose
@@ -63,8 +63,14 @@ class PlateFixture:
         """Place nothing: the plate does not move."""
 
 
+# A seed whose task cannot be drawn: campaigns must record such a trial as an error.
+BROKEN_SEED = 999
+
+
 def make_task(seed: int, params: PlateParams) -> PlateTask:
     """Return the task of a seed."""
+    if seed == BROKEN_SEED:
+        raise FixtureError(f'seed {seed} has no plate (a failing trial, for the tests)')
     return PlateTask(seed=seed, top_z=HOME_TOOL_M[2] - params.depth_m)
 
 

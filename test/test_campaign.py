@@ -1,0 +1,166 @@
+"""Campaigns: grids and validation, resume, both engines, the report, errors, Ctrl-C."""
+
+import json
+from pathlib import Path
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import yaml
+
+from assembly_rigs import campaign
+from assembly_rigs.campaign import CampaignError, CampaignSpec, grid_rows, Row
+
+PLUGIN = Path(__file__).resolve().parent / 'plugins' / 'press_release' / 'registration.py'
+
+
+@pytest.fixture
+def toy(monkeypatch):
+    monkeypatch.setenv('FGA_ASSEMBLY_PLUGINS', str(PLUGIN))
+    return 'press_release'
+
+
+def toy_spec(task, *, trials=2, seed=0, grid=None):
+    return CampaignSpec(task=task, trials=trials, seed=seed,
+                        rows=grid_rows(grid or {'press_force_n': [15.0, 25.0]}, {}))
+
+
+@pytest.mark.unit
+def test_grids_multiply_and_keep_the_fixed_values():
+    rows = grid_rows({'controller': ['nac', 'ifc'], 'rcc': ['compliant', 'locked']},
+                     {'worn': True})
+    assert [r.label for r in rows] == ['controller=nac, rcc=compliant',
+                                       'controller=nac, rcc=locked',
+                                       'controller=ifc, rcc=compliant',
+                                       'controller=ifc, rcc=locked']
+    assert all(r.values['worn'] is True for r in rows)
+    assert campaign.parse_grid(['press_force_n=15,25.5', 'rcc=locked']) == {
+        'press_force_n': [15, 25.5], 'rcc': ['locked']}
+    spec = CampaignSpec(task='t', rows=rows, trials=3, seed=10)
+    assert spec.keys()[:3] == [(rows[0].label, 10), (rows[0].label, 11), (rows[0].label, 12)]
+    assert len(spec.keys()) == 12                   # the same seeds in every row
+    with pytest.raises(CampaignError, match='--grid needs NAME=V1,V2'):
+        campaign.parse_grid(['rcc'])
+
+
+@pytest.mark.unit
+def test_bad_input_stops_before_any_trial(toy, tmp_path):
+    cases = [(CampaignSpec(task='jigsaw', rows=(Row('a', {}),), trials=1),
+              "unknown task 'jigsaw'"),
+             (toy_spec(toy, grid={'press_forse_n': [1.0]}),
+              'unknown press_release parameter.*press_forse_n'),
+             (toy_spec(toy, grid={'press_force_n': [15.0, 500.0]}),
+              r"row 'press_force_n=500.0': press_force_n must lie in \[1, 60\]"),
+             (toy_spec(toy, grid={'controller': ['magic']}), 'controller must be one of')]
+    for spec, message in cases:
+        with pytest.raises(CampaignError, match=message):
+            campaign.run_campaign(spec, tmp_path / 'c', progress=False)
+        assert not (tmp_path / 'c' / campaign.RESULTS).exists()
+
+
+@pytest.mark.closed_loop
+def test_a_resumed_campaign_runs_only_the_missing_trials(toy, tmp_path):
+    spec = toy_spec(toy, trials=2)
+    folder = tmp_path / 'c'
+    folder.mkdir()
+    campaign.write_spec(folder, spec, 'local')
+    done = {'task': toy, 'seed': 0, 'success': True, 'outcome': 'assembled',
+            'total_time_s': 1.0, 'figures': {'marker': 'from before'}}
+    for label in [r.label for r in spec.rows]:
+        campaign.append_result(folder, {'row': label, 'seed': 0, 'values': {},
+                                        'result': dict(done)})
+    outcome = campaign.run_campaign(spec, folder, progress=False, workers=2)
+    assert outcome == {'done': 4, 'total': 4, 'ran': 2, 'interrupted': False}
+    records = campaign.load_results(folder)
+    assert sorted((r['row'], r['seed']) for r in records) == sorted(spec.keys())
+    assert sum(r['result']['figures'].get('marker') == 'from before' for r in records) == 2
+    again = campaign.run_campaign(spec, folder, progress=False)
+    assert again['ran'] == 0                               # nothing runs twice
+
+
+@pytest.mark.closed_loop
+def test_both_engines_give_identical_trials_and_errors_are_recorded(toy, tmp_path):
+    spec = CampaignSpec(task=toy, trials=1, seed=0, rows=(
+        Row('ok', {'press_force_n': 20.0}), Row('ifc', {'controller': 'ifc'})))
+    local = campaign.run_campaign(spec, tmp_path / 'local', progress=False)
+    ray = campaign.run_campaign(spec, tmp_path / 'ray', engine='ray', workers=2,
+                                progress=False)
+    assert local['ran'] == ray['ran'] == 2
+
+    def results(folder):
+        out = {}
+        for record in campaign.load_results(folder):
+            record['result'].pop('wall_time_s')
+            out[(record['row'], record['seed'])] = record['result']
+        return out
+    assert results(tmp_path / 'local') == results(tmp_path / 'ray')
+    broken = CampaignSpec(task=toy, trials=2, seed=998, rows=(Row('r', {}),))
+    campaign.run_campaign(broken, tmp_path / 'broken', progress=False)
+    records = {r['seed']: r['result'] for r in campaign.load_results(tmp_path / 'broken')}
+    assert records[998]['outcome'] == 'assembled'          # the campaign went on
+    assert records[999]['outcome'] == 'error'
+    assert 'seed 999 has no plate' in records[999]['reason']
+
+
+@pytest.mark.unit
+def test_the_report_from_a_results_file(tmp_path):
+    spec = CampaignSpec(task='peg_in_hole', trials=3, seed=0, name='fixed', rows=(
+        Row('thesis', {'strategy': 'thesis'}, {'n': 3, 'mean_s': 140.0}),
+        Row('improved', {'strategy': 'improved'})))
+    (tmp_path / 'spec.yaml').write_text(yaml.safe_dump(spec.to_dict()))
+    times = {'thesis': [30.0, 40.0, None], 'improved': [10.0, 12.0, 14.0]}
+    for label, values in times.items():
+        for seed, t in enumerate(values):
+            result = {'success': t is not None, 'outcome': 'assembled' if t else 'failed',
+                      'total_time_s': t if t else 900.0, 'reason': '' if t else 'timeout',
+                      'figures': {'peak_force_n': 100.0 + seed}}
+            campaign.append_result(tmp_path, {'row': label, 'seed': seed, 'values': {
+                'strategy': label}, 'result': result})
+    table = campaign.report(tmp_path)
+    lines = table.splitlines()
+    assert '| thesis | 2/3 (1 failed) | 35.00 +- 7.07 | 40.0 | 101.0 | 140 s |' in lines
+    assert '| improved | 3/3 | 12.00 +- 2.00 | 14.0 | 101.0 |  |' in lines
+    csv = (tmp_path / 'results.csv').read_text().splitlines()
+    assert csv[0].startswith('row,seed,strategy,outcome') and len(csv) == 7
+    assert (tmp_path / 'boxplot.png').stat().st_size > 1000
+    assert (tmp_path / 'table.md').read_text() == table
+
+
+@pytest.mark.unit
+def test_the_thesis_tables_are_listed_with_their_state():
+    listing = campaign.thesis_list()
+    assert 'table4.2' in listing and 'forward_clutch' in listing
+    spec = campaign.thesis_spec('table4.2')
+    assert [r.label for r in spec.rows] == ['IFC, RCC compliant', 'NAC, RCC locked',
+                                            'NAC, RCC compliant']
+    assert len(spec.keys()) == 90 and spec.rows[2].thesis['mean_s'] == 3.6
+    assert len(campaign.thesis_spec('table4.1').keys()) == 32 + 23     # the thesis' counts
+    with pytest.raises(CampaignError, match="no reproduction 'table9'"):
+        campaign.thesis_spec('table9')
+
+
+@pytest.mark.closed_loop
+def test_ctrl_c_stops_cleanly_and_the_campaign_resumes(toy, tmp_path):
+    folder = tmp_path / 'c'
+    command = [sys.executable, '-m', 'assembly_rigs.campaign', 'run', '--task', toy,
+               '--trials', '6', '--out', str(folder), '--workers', '1', '--no-progress']
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True)
+    deadline = time.monotonic() + 60.0
+    while time.monotonic() < deadline and len(campaign.load_results(folder)) < 1:
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    out, _ = process.communicate(timeout=60)
+    assert process.returncode == 130, out
+    assert 'Traceback' not in out and 'campaign resume' in out
+    first = campaign.load_results(folder)
+    assert 1 <= len(first) < 6
+    resumed = subprocess.run([sys.executable, '-m', 'assembly_rigs.campaign', 'resume',
+                              str(folder), '--no-progress'], capture_output=True, text=True,
+                             timeout=120)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    seeds = [r['seed'] for r in campaign.load_results(folder)]
+    assert sorted(seeds) == list(range(6))                 # every trial once
+    assert json.loads((folder / 'summary.json').read_text())[0]['trials'] == 6
