@@ -43,6 +43,7 @@ bench: install
 	$(BIN)/python bench/nac_claims.py
 	$(BIN)/python bench/peg_in_hole.py
 	$(BIN)/python bench/recorder.py
+	$(BIN)/python bench/thesis_tables.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

@@ -10,7 +10,8 @@ import pytest
 pytestmark = pytest.mark.unit
 
 PREFIX = Path(sys.prefix)
-EXECUTABLES = ('adept_sim', 'ft_sensor', 'nac_controller', 'bringup', 'demo')
+EXECUTABLES = ('adept_sim', 'ft_sensor', 'nac_controller', 'assembly_supervisor', 'bag_recorder',
+               'bag_player', 'bag', 'bringup', 'demo', 'campaign')
 
 
 def test_ament_index_marker_and_share_files():

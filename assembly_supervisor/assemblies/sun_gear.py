@@ -51,7 +51,7 @@ class SunGearParams(AssemblyParams):
                                  'presses lightly)', low=0.002, high=0.1)
     z_stiffness_n_per_m: float = param(600.0, 'soft z spring (K_vir z) under nac', low=50.0,
                                        high=5000.0)
-    ifc_z_stiffness_n_per_m: float = param(2000.0, 'z spring under ifc: stiffer, so that the '
+    ifc_z_stiffness_n_per_m: float = param(4000.0, 'z spring under ifc: stiffer, so that the '
                                            'press overcomes the nut friction it does not mask',
                                            low=50.0, high=10000.0)
     descent_speed_m_s: float = param(0.02, 'the z attractor goes down at this speed',
@@ -65,10 +65,10 @@ class SunGearParams(AssemblyParams):
     ifc_yaw_stiffness_nm_per_rad: float = param(5.0, "K_vir yaw under ifc (the flange's "
                                                 'stiction is not masked)', low=0.1,
                                                 high=100.0)
-    spiral_radius_m: float = param(0.0004, 'the small x-y search: spiral radius', low=1e-5,
-                                   high=0.005)
+    spiral_radius_m: float = param(0.0012, 'the small x-y search: spiral radius (the '
+                                   "carrier's uncertain place)", low=1e-5, high=0.005)
     spiral_pitch_m: float = param(0.0001, 'spiral pitch', low=1e-5, high=0.001)
-    spiral_speed_m_s: float = param(0.002, 'speed along the spiral', low=1e-5, high=0.05)
+    spiral_speed_m_s: float = param(0.004, 'speed along the spiral', low=1e-5, high=0.05)
     hunt_rate_rad_s: float = param(0.35, 'yaw rate of the hunting moves', low=0.01, high=5.0)
     ccw_limit_rad: float = param(2.5, "the flange's counter-clockwise travel before the "
                                  'pattern starts again', low=0.1, high=4.5)
