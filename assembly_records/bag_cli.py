@@ -208,7 +208,8 @@ def redrive(run: dict, overrides: dict = None) -> dict:
     """Feed a recorded run's sensed data to the automaton; compare the transitions.
 
     The assembly, its task and its parameters come from the bag (/scene/task and
-    /assembly/result); overrides change assembly parameters (a strategy regression test).
+    /assembly/result, which records every parameter since 0.3; a bag without them re-drives
+    with today's defaults); overrides change assembly parameters (a strategy regression test).
     Returns {'recorded': [...], 'replayed': [...], 'match': bool, 'first_difference'}.
     """
     from adept_common.resources import share_file
@@ -227,8 +228,10 @@ def redrive(run: dict, overrides: dict = None) -> dict:
                 for e in run['events'] if e['time'] >= start_t - 1e-9 and e['event'] != 'start']
     spec, fixture_spec = load(json.loads(run['task'])['name'])
     known = set(spec.params.__dataclass_fields__)
-    values = {k: run['result'][k] for k in ('strategy', 'controller', 'rcc')
-              if k in known and run['result'].get(k)}
+    # The parameters the run used (recorded since 0.3; older bags: the defaults of today).
+    values = {k: v for k, v in (run['result'].get('parameters') or {}).items() if k in known}
+    values.update({k: run['result'][k] for k in ('strategy', 'controller', 'rcc')
+                   if k in known and run['result'].get(k)})
     values.update(overrides or {})
     assembly = spec.run(fixture_spec.task_from_json(run['task']), spec.create_params(**values))
     model = RobotModel.from_file(share_file('urdf/adept_one.urdf'))

@@ -542,10 +542,10 @@ def thesis_spec(name: str, *, seed: int = 0, trials: int = None,
 def thesis_list() -> str:
     """Return the named reproductions and whether their assembly exists yet."""
     known = registry.names()
-    lines = [f"{'name':<18}{'task':<16}{'rows':>5}{'trials':>8}  available  about"]
+    lines = [f"{'name':<20}{'task':<16}{'rows':>5} {'trials':>9}  available  about"]
     for name, entry in thesis_tables().items():
         trials = '/'.join(str(r['thesis']['n']) for r in entry['rows'])
-        lines.append(f"{name:<18}{entry['task']:<16}{len(entry['rows']):>5}{trials:>8}  "
+        lines.append(f"{name:<20}{entry['task']:<16}{len(entry['rows']):>5} {trials:>9}  "
                      f"{'yes' if entry['task'] in known else 'no ':<9}  {entry['about']}")
     return '\n'.join(lines)
 

@@ -2,7 +2,8 @@
 
 Pure Python (no rclpy): the assembly_supervisor node and the offline runner both use it.
 The result is one JSON-ready dict of the same shape for every assembly: task, seed,
-controller, rcc, strategy, success, outcome, reason, total_time_s (sim time), figures.
+controller, rcc, strategy, success, outcome, reason, total_time_s (sim time), figures, and
+the assembly's parameters.
 """
 
 import math
@@ -16,10 +17,13 @@ class AssemblyRun:
     """Drive an automaton tick by tick and build its result."""
 
     def __init__(self, automaton: Automaton, *, task: str, seed: int, controller: str,
-                 strategy: str, rcc: str = 'locked', figures=None) -> None:
+                 strategy: str, rcc: str = 'locked', figures=None,
+                 parameters: dict = None) -> None:
         self.automaton = automaton
         self.meta = {'task': task, 'seed': int(seed), 'controller': controller, 'rcc': rcc,
                      'strategy': strategy}
+        if parameters is not None:          # every <task>.* value (bag re-drive uses them)
+            self.meta['parameters'] = dict(parameters)
         self.figures_for = figures          # automaton -> dict of task figures
         self.t0 = None
         self.t = None

@@ -204,18 +204,21 @@ class PathSearch(Pressing):
 
     The search variables live in ctx.memory[memory_key] ({'centre', 's'}): when the state
     is left and re-entered without a reset, the search continues where it stopped.
-    status 'exhausted' when the path has covered its range.
+    status 'exhausted' when the path has covered its range. With blocked_lag_m, the
+    variables also count the seconds searched ('searched_s') and those spent held back more
+    than blocked_lag_m from the attractor ('blocked_s': the part cannot follow its path).
     """
 
     STATUSES = ('exhausted',)
 
     def __init__(self, path_for, *, speed_m_s, force_n: float, established_n: float,
-                 low_n: float, memory_key: str = 'search') -> None:
+                 low_n: float, memory_key: str = 'search', blocked_lag_m: float = None) -> None:
         super().__init__(force_n, established_n)
         self.path_for = path_for          # ctx -> SearchPath (may depend on the layer)
         self.speed_for = speed_m_s if callable(speed_m_s) else (lambda ctx: speed_m_s)
         self.low_n = float(low_n)
         self.key = memory_key
+        self.blocked_lag_m = blocked_lag_m
         self.path = None
         self.speed = 0.0
         self.last_t = None
@@ -237,12 +240,17 @@ class PathSearch(Pressing):
         """Advance along the path by speed * dt."""
         self.observe(ctx, self.low_n)
         variables = ctx.memory[self.key]
-        variables['s'] += self.speed * max(0.0, ctx.sense.t - self.last_t)
+        dt = max(0.0, ctx.sense.t - self.last_t)
+        variables['s'] += self.speed * dt
         self.last_t = ctx.sense.t
         s = variables['s']
         if self.path.exhausted(s):
             self.status = 'exhausted'
         xy = np.asarray(variables['centre']) + self.path.point(s)
+        if self.blocked_lag_m is not None:
+            variables['searched_s'] = variables.get('searched_s', 0.0) + dt
+            if np.hypot(*(xy - ctx.sense.pose[:2])) > self.blocked_lag_m:
+                variables['blocked_s'] = variables.get('blocked_s', 0.0) + dt
         velocity = np.zeros(4)
         if self.status is None:
             velocity[:2] = self.path.tangent(s) * self.speed

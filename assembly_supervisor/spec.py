@@ -9,7 +9,7 @@ optionally controller_settings(params) -> the nac_controller gains the assembly 
 another's gains.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Callable
 
 from adept_common import registry
@@ -64,7 +64,8 @@ class AssemblySpec:
         """Return a fresh AssemblyRun of this assembly on a task."""
         return AssemblyRun(self.build(task, params), task=self.name, seed=task.seed,
                            controller=params.controller, rcc=params.rcc,
-                           strategy=getattr(params, 'strategy', ''), figures=self.figures)
+                           strategy=getattr(params, 'strategy', ''), figures=self.figures,
+                           parameters={f.name: getattr(params, f.name) for f in fields(params)})
 
 
 def load(name: str) -> tuple:

@@ -1,8 +1,11 @@
-"""Multi-tier peg-in-hole over seeded trials: thesis strategy against the improved one.
+"""Multi-tier peg-in-hole over seeded trials: the thesis' experiment and the improved strategy.
 
 Thesis (5.5.4): ten trials, mean 140 s per assembly, ~60 s of it boundary location, ~20 s to
-find a hole at maximum eccentricity. Targets: thesis strategy 10/10 with mean <= 140 s of
-sim time, improved strategy 10/10 with mean <= 60 s.
+find a hole at maximum eccentricity. Rows (--rows strategy:controller,...): the thesis
+strategy under ifc (as the thesis ran it, eq. 5.1) and under nac, the improved strategy
+under nac. Targets: every row 10/10; the thesis rows' mean <= 140 s of sim time, the
+improved row's <= 60 s. --case corner runs the named corner-hole case (layer 2 in a
+corner, its hole at maximum eccentricity: the thesis found it in ~20 s).
 
 Each trial is one six-layer task drawn from its seed (0..N-1), run to its outcome with the
 supervisor's core on the closed loop without messaging (assembly_rigs.trial: world, JR3
@@ -17,15 +20,17 @@ import json
 import statistics
 import sys
 
-from adept_sim.fixtures.peg_in_hole import peg_in_hole_task
+from adept_sim.fixtures.peg_in_hole import CASES, peg_in_hole_task
 from assembly_supervisor.assemblies.peg_in_hole import STRATEGIES
+from assembly_supervisor.spec import CONTROLLERS
 
 
 def trial(args: tuple) -> dict:
     """Run one trial (seed, strategy, layers, graph) and return its result."""
-    seed, strategy, layers, graph = args
-    task = peg_in_hole_task(seed, layers=layers)
-    values = {'strategy': strategy, 'layers': layers}
+    seed, row, layers, graph, case = args
+    strategy, controller = row.split(':')
+    task = peg_in_hole_task(seed, layers=layers, case=case)
+    values = {'strategy': strategy, 'controller': controller, 'layers': layers, 'case': case}
     if graph:
         import time
         from assembly_rigs import demo
@@ -43,6 +48,7 @@ def trial(args: tuple) -> dict:
     result['max_eccentricity_mm'] = round(eccentricities[worst] * 1e3, 1)
     result['search_at_max_eccentricity_s'] = per_layer.get(str(worst + 1), 0.0)
     result['holes_mm'] = [round(d * 1e3) for d in task.hole_diameters]
+    result['layer2_search_s'] = per_layer.get('2', 0.0)
     return result
 
 
@@ -57,6 +63,13 @@ def summarise(results: list) -> dict:
                 r['figures'].get('boundary_location_s', 0.0) for r in results), 1),
             'false_events_recovered': sum(r['figures'].get('false_events_recovered', 0)
                                           for r in results),
+            'search_per_layer_mean_s': {str(k): round(statistics.mean(
+                r['figures'].get('search_time_per_layer_s', {}).get(str(k), 0.0)
+                for r in results), 1) for k in range(1, 7)},
+            'layer2_search_mean_s': round(statistics.mean(r['layer2_search_s']
+                                                          for r in results), 1),
+            'outcomes': {o: sum(r['outcome'] == o for r in results)
+                         for o in sorted({r['outcome'] for r in results})},
             'wall_per_trial_s': round(statistics.mean(r['wall_time_s'] for r in results), 1)}
 
 
@@ -65,44 +78,55 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--trials', type=int, default=10)
     parser.add_argument('--layers', type=int, default=6)
-    parser.add_argument('--strategy', choices=STRATEGIES + ('both',), default='both')
+    parser.add_argument('--rows', default='thesis:ifc,thesis:nac,improved:nac',
+                        help='strategy:controller pairs, comma-separated')
+    parser.add_argument('--case', default='', choices=CASES)
     parser.add_argument('--graph', action='store_true', help='through the real node graph')
     parser.add_argument('--workers', type=int, default=2)
     args = parser.parse_args(argv)
-    strategies = STRATEGIES if args.strategy == 'both' else (args.strategy,)
-    jobs = [(seed, s, args.layers, args.graph) for s in strategies
+    strategies = args.rows.split(',')
+    for row in strategies:
+        strategy, _, controller = row.partition(':')
+        if strategy not in STRATEGIES or controller not in CONTROLLERS:
+            parser.error(f'row {row!r}: strategy:controller, strategy one of '
+                         f"{', '.join(STRATEGIES)}, controller one of {', '.join(CONTROLLERS)}")
+    jobs = [(seed, s, args.layers, args.graph, args.case) for s in strategies
             for seed in range(args.trials)]
     if args.graph or args.workers == 1:
         results = [trial(job) for job in jobs]
     else:
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
             results = list(pool.map(trial, jobs))
-    print(f"{'strategy':<10}{'seed':>5}  {'holes mm':<26}{'ecc mm':>7}{'outcome':>11}"
-          f"{'sim s':>8}{'BL s':>7}{'ecc s':>7}{'false':>6}{'wall s':>8}")
+    print(f"{'row':<14}{'seed':>5}  {'holes mm':<26}{'ecc mm':>7}{'outcome':>12}"
+          f"{'sim s':>8}{'BL s':>7}{'ecc s':>7}{'L2 s':>7}{'false':>6}{'wall s':>8}")
     for job, r in zip(jobs, results):
         f = r.get('figures', {})
-        print(f"{job[1]:<10}{job[0]:>5}  {str(r['holes_mm']):<26}"
-              f"{r['max_eccentricity_mm']:>7.1f}{r['outcome']:>11}{r['total_time_s']:>8.1f}"
+        print(f"{job[1]:<14}{job[0]:>5}  {str(r['holes_mm']):<26}"
+              f"{r['max_eccentricity_mm']:>7.1f}{r['outcome']:>12}{r['total_time_s']:>8.1f}"
               f"{f.get('boundary_location_s', 0.0):>7.1f}"
-              f"{r['search_at_max_eccentricity_s']:>7.1f}"
+              f"{r['search_at_max_eccentricity_s']:>7.1f}{r['layer2_search_s']:>7.1f}"
               f"{f.get('false_events_recovered', 0):>6}{r['wall_time_s']:>8.1f}")
-    figures = {'mode': 'graph' if args.graph else 'offline', 'layers': args.layers}
+    figures = {'mode': 'graph' if args.graph else 'offline', 'layers': args.layers,
+               'case': args.case}
     targets = {'thesis': 140.0, 'improved': 60.0}
     print()
-    print(f"{'strategy':<10}{'ok':>7}{'mean s':>8}{'sd s':>7}{'max s':>7}{'BL s':>7}"
-          f"{'target':>14}{'met':>5}")
+    print(f"{'row':<14}{'ok':>7}{'mean s':>8}{'sd s':>7}{'max s':>7}{'BL s':>7}{'L2 s':>7}"
+          f"{'target':>14}{'met':>5}  per layer (s)")
     for strategy in strategies:
         summary = summarise([r for job, r in zip(jobs, results) if job[1] == strategy])
+        target = targets[strategy.split(':')[0]]
         summary['met'] = bool(summary['successes'] == summary['trials']
                               and summary['mean_s'] is not None
-                              and summary['mean_s'] <= targets[strategy])
+                              and summary['mean_s'] <= target)
         figures[strategy] = summary
-        print(f"{strategy:<10}{summary['successes']:>4}/{summary['trials']:<2}"
+        per_layer = ' '.join(f'{v:.0f}' for v in summary['search_per_layer_mean_s'].values())
+        print(f"{strategy:<14}{summary['successes']:>4}/{summary['trials']:<2}"
               f"{summary['mean_s'] or float('nan'):>8.1f}{summary['sd_s']:>7.1f}"
               f"{summary['max_s'] or float('nan'):>7.1f}"
               f"{summary['boundary_location_mean_s']:>7.1f}"
-              f"{'all, <= ' + str(int(targets[strategy])) + ' s':>14}"
-              f"{'yes' if summary['met'] else 'NO':>5}")
+              f"{summary['layer2_search_mean_s']:>7.1f}"
+              f"{'all, <= ' + str(int(target)) + ' s':>14}"
+              f"{'yes' if summary['met'] else 'NO':>5}  {per_layer}")
     print(json.dumps(figures))
     sys.stdout.flush()
 

@@ -98,13 +98,49 @@ table4.4:
       successes: 15/30
 peg_in_hole_5.5:
   task: peg_in_hole
-  about: six-layer peg-in-hole, the thesis strategy (thesis 5.5.4)
+  about: six-layer peg-in-hole (thesis 5.5.4); the thesis ran it under stiffness control (ifc)
   set:
     layers: 6
   rows:
-  - label: thesis strategy
+  - label: thesis strategy, ifc
     values:
       strategy: thesis
+      controller: ifc
     thesis:
       n: 10
       mean_s: 140.0
+  - label: thesis strategy, nac
+    values:
+      strategy: thesis
+      controller: nac
+    thesis:
+      n: 10
+      text: '-'
+  - label: improved strategy, nac
+    values:
+      strategy: improved
+      controller: nac
+    thesis:
+      n: 10
+      text: '-'
+peg_in_hole_corner:
+  task: peg_in_hole
+  about: the corner case (layer 2 in a corner, its hole at maximum eccentricity; thesis 5.5.4, ~20 s to find it)
+  set:
+    layers: 6
+    case: corner
+  rows:
+  - label: thesis strategy, ifc
+    values:
+      strategy: thesis
+      controller: ifc
+    thesis:
+      n: 10
+      text: ~20 s to find the corner hole
+  - label: thesis strategy, nac
+    values:
+      strategy: thesis
+      controller: nac
+    thesis:
+      n: 10
+      text: '-'

@@ -23,6 +23,8 @@ pytestmark = pytest.mark.unit
 
 DT = 1e-3
 THICKNESS = 0.011
+IMPACT_S = 0.005            # landing: the sensed force overshoots the press this long
+NOISE_N = 0.3               # sensed force noise (ft_sensor's default)
 
 
 class KinematicPeg:
@@ -38,7 +40,9 @@ class KinematicPeg:
         self.wall = wall
         self.xyz = np.array(start, float)
         self.wrench = np.zeros(4)
-        self.dropouts = []                   # (t_start, t_end): sensed force lost
+        self.dropouts = []       # (t_start, t_end[, level]): sensed force lost (or at level)
+        self.landed_at = None                # an impact: the force overshoots the press
+        self.noise = np.random.default_rng(0)   # the sensor's noise (0.3 N, as ft_sensor)
 
     def support(self) -> float:
         """Height the peg rests on from where it is."""
@@ -62,13 +66,19 @@ class KinematicPeg:
             support = self.support()
             if self.xyz[2] > support + 1e-9:
                 self.xyz[2] = max(support, self.xyz[2] - 0.05 * DT)
+                self.landed_at = None
             else:
                 self.xyz[2] = support
-                fz = -command.force[2]
+                if self.landed_at is None:
+                    self.landed_at = t
+                impact = 1.5 if t - self.landed_at < IMPACT_S else 1.0
+                fz = -command.force[2] * impact
         elif command.enabled:
             self.xyz[2] = max(self.support(), command.pose[2])
-        if any(a <= t < b for a, b in self.dropouts):
-            fz = 0.0
+        fz += NOISE_N * self.noise.standard_normal()
+        for start, end, *level in self.dropouts:
+            if start <= t < end:
+                fz = level[0] if level else 0.0
         self.wrench = np.array([lateral[0], lateral[1], fz, 0.0])
         return Sense(t=t, pose=np.array([*self.xyz, 0.0]), wrench=self.wrench.copy())
 
@@ -319,6 +329,66 @@ def test_unreachable_hole_exhausts_the_search():
     assert 'no hole found on layer 2 within 10 mm' in result['reason']
 
 
+def test_a_hole_out_of_reach_is_reported_as_no_solution():
+    # Layer 2's hole lies beyond where the walls let the layers above slide: the search is
+    # held back from its path, and the automaton says the configuration has no solution.
+    peg = KinematicPeg([(0.0, 0.0), (0.028, 0.028)], wall=0.01)
+    params = PegParams.create(search_range_m=0.03, blocked_lag_m=0.005, **FAST)
+    run, records = drive(peg, params)
+    result = run.result()
+    assert result['outcome'] == 'no_solution', result
+    assert 'no reachable hole on layer 2' in result['reason']
+    exhausted = next(r for r in records if r.event == 'search exhausted')
+    assert exhausted.target == 'NO_SOLUTION' and exhausted.values['blocked_share'] > 0.3
+
+
+def test_thesis_thresholds_are_the_defaults_and_improved_keeps_release_0_2s():
+    thesis, improved = PegParams(), PegParams.create(strategy='improved')
+    assert (thesis.pick('found_hole_force_n'), thesis.pick('contact_force_n'),
+            thesis.pick('aligned_margin_m'), thesis.pick('drop_detect_m')) \
+        == (1.0, 30.0, 0.0, 0.0)
+    assert (improved.pick('found_hole_force_n'), improved.pick('contact_force_n'),
+            improved.pick('aligned_margin_m'), improved.pick('drop_detect_m')) \
+        == (5.0, 24.0, 0.002, 0.003)
+    with pytest.raises(ParamError, match='improved_contact_force_n must not exceed'):
+        PegParams.create(improved_contact_force_n=31.0)
+    with pytest.raises(ParamError, match='drop_detect_m must be >= 0'):
+        PegParams.create(drop_detect_m=-0.001)
+
+
+@pytest.mark.parametrize('strategy, found', [('thesis', False), ('improved', True)])
+def test_found_hole_needs_the_force_near_zero_under_the_thesis_threshold(strategy, found):
+    # The sensed force dips to 3 N for 30 ms during the search of layer 2 (surface
+    # unevenness): above the thesis' ~0 N, below release 0.2's 5 N.
+    peg = KinematicPeg([(0.0, 0.0), (0.009, 0.009)])
+    seen = {}
+
+    def inject(run, t):
+        if run.state == 'S2/search' and 'dip' not in seen \
+                and run.automaton.memory['search']['s'] > 0.02:
+            seen['dip'] = t
+            peg.dropouts.append((t, t + 0.03, 3.0))
+    run, records = drive(peg, PegParams.create(strategy=strategy, **FAST),
+                         centre=(0.0, 0.0) if strategy == 'improved' else None,
+                         on_tick=inject)
+    assert run.result()['outcome'] == 'assembled'
+    dip = seen['dip']
+    early = [r for r in records if r.event == 'found hole' and dip <= r.time <= dip + 0.05]
+    assert bool(early) == found
+    assert (run.result()['figures']['false_events_recovered'] > 0) == found
+
+
+@pytest.mark.parametrize('strategy, margin', [('thesis', 0.0), ('improved', 0.002)])
+def test_holes_aligned_fires_one_layer_thickness_plus_the_strategys_margin(strategy, margin):
+    peg = KinematicPeg([(0.0, 0.0), (0.0, 0.0), (-0.006, 0.004)])
+    run, records = drive(peg, PegParams.create(strategy=strategy, **FAST),
+                         centre=(0.0, 0.0) if strategy == 'improved' else None)
+    assert run.result()['outcome'] == 'assembled'
+    aligned = next(r for r in records if r.event == 'holes aligned')
+    # The peg falls 0.05 mm per tick: the event fires within a tick of the threshold.
+    assert THICKNESS + margin < aligned.values['descent'] <= THICKNESS + margin + 1e-4
+
+
 def test_improved_strategy_skips_boundary_location():
     peg = KinematicPeg([(0.0, 0.0), (0.006, -0.006)])
     run, records = drive(peg, PegParams.create(strategy='improved', **FAST),
@@ -333,10 +403,10 @@ def test_a_drop_before_the_press_is_established_is_a_found_hole():
     # search initialization's press starts there, the peg falls before Fz ever reaches the
     # established level, so there is no force transition; the fall itself reveals the hole.
     peg = KinematicPeg([(0.0, 0.0), (-0.02, -0.02)])
-    run, records = drive(peg, PegParams.create(**FAST))
+    run, records = drive(peg, PegParams.create(drop_detect_m=0.003, **FAST))
     found = next(r for r in records if r.event == 'found hole' and r.source.startswith('S2'))
     assert found.source == 'S2/search_initialization'
-    assert found.values['fz'] == 0.0 and found.values['z'] < peg.tops[1] - 0.003
+    assert abs(found.values['fz']) < 5 * NOISE_N and found.values['z'] < peg.tops[1] - 0.003
     contact = next(r for r in records if r.source == 'M3' and r.event == 'contacted layer')
     # z0 is the surface the search started on, so the descent check sees one layer.
     assert contact.target == 'ACCEPT'

@@ -171,6 +171,8 @@ def test_sim_refuses_bad_task_variants(node):
     assert node.set_parameters([Parameter('task', value='peg_in_hole')])[0].successful
     assert 'does not fit' in refused(node, 'peg_in_hole.hole_diameters', [0.04])
     assert 'peg_in_hole.layers out of range' in refused(node, 'peg_in_hole.layers', 7)
+    assert 'leaves the layer' in refused(node, 'peg_in_hole.hole_offsets', [0.045, 0.0] * 6)
+    assert 'draw must be one of' in refused(node, 'peg_in_hole.draw', 'random')
     assert node.set_parameters([Parameter('peg_in_hole.layers', value=3)])[0].successful
     response = node._on_reset(*node_reset_args())
     assert response.success and 'fixture peg_in_hole seed 0 rebuilt' in response.message

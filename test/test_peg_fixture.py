@@ -12,7 +12,7 @@ from adept_sim.fixtures.geometry import holed_plate_pieces
 from adept_sim.fixtures.peg_in_hole import (build_peg_in_hole, CONTAINER_INNER_M,
                                             hole_positions, LAYER_SIZE_M, MAX_ECCENTRICITY_M,
                                             PEG_DIAMETER_M, peg_in_hole_task, PegInHoleTask,
-                                            TaskError)
+                                            solvable, TaskError)
 
 pytestmark = pytest.mark.unit
 
@@ -26,10 +26,15 @@ def polygon_area(points) -> float:
 def test_task_holes_bounded_and_reachable(seed):
     task = peg_in_hole_task(seed)
     assert task.layers == 6
-    assert set(task.hole_diameters) <= {0.058, 0.074}
+    # The physical set (thesis 5.6.1): three 58 mm and three 74 mm layers.
+    assert sorted(task.hole_diameters) == [0.058] * 3 + [0.074] * 3
     offsets = np.array(task.hole_offsets)
     assert np.all(np.abs(offsets) <= MAX_ECCENTRICITY_M)
+    for offset, diameter in zip(offsets, task.hole_diameters):
+        # The hole stays inside its layer.
+        assert np.all(np.abs(offset) + diameter / 2 < np.array(LAYER_SIZE_M) / 2)
     room = (np.array(CONTAINER_INNER_M) - np.array(LAYER_SIZE_M)) / 2
+    assert np.all(np.abs(np.array(task.layer_shifts)) < room)     # inside the container
     centre = np.array(task.container_centre)
     for k in range(2, task.layers + 1):
         hole = task.hole_position(k)
@@ -37,6 +42,49 @@ def test_task_holes_bounded_and_reachable(seed):
             # Layer i can slide so that its hole lets the peg reach hole k.
             clearance = task.clearance(i)
             assert np.all(np.abs(hole - centre - offsets[i - 1]) <= room + clearance)
+
+
+def test_thesis_draw_uses_the_whole_eccentricity_range_and_every_order():
+    tasks = [peg_in_hole_task(seed) for seed in range(200, 260)]
+    offsets = np.abs(np.concatenate([t.hole_offsets for t in tasks]))
+    # Holes anywhere the layers allow, not only near the centre or near each other.
+    assert offsets.max() > 0.038 and np.mean(offsets > 0.025) > 0.15
+    shifts = np.abs(np.concatenate([t.layer_shifts for t in tasks]))
+    assert shifts.max() > 0.011                   # layers rest anywhere in the play
+    gaps = [np.abs(np.subtract(t.hole_offsets[k], t.hole_offsets[k - 1])).max()
+            for t in tasks for k in range(1, 6)]
+    assert max(gaps) > 0.020                      # beyond release 0.2's ~12 mm rule
+    assert len({t.hole_diameters for t in tasks}) > 10   # the order is drawn
+    assert all(solvable(t) for t in tasks)
+
+
+def test_any_draw_includes_unreachable_configurations_and_near_is_release_0_2():
+    drawn = [peg_in_hole_task(seed, draw='any') for seed in range(20)]
+    assert not all(solvable(t) for t in drawn)
+    near = peg_in_hole_task(3, draw='near')
+    assert near.layer_shifts != peg_in_hole_task(3).layer_shifts
+    assert np.all(np.abs(near.layer_shifts) <= 0.008)
+
+
+def test_corner_case_puts_layer_2_and_its_hole_in_a_corner():
+    task = peg_in_hole_task(5, case='corner')
+    eccentricity = np.abs(task.hole_position(2) - np.array(task.container_centre))
+    room = (np.array(CONTAINER_INNER_M) - np.array(LAYER_SIZE_M)) / 2
+    # Layer 2 rests in a corner, its hole as far toward it as the layer allows.
+    assert np.all(np.abs(task.layer_shifts[1]) > room - 0.003)
+    assert np.all(eccentricity > 0.050)
+    assert np.all(np.sign(task.hole_offsets[0]) == np.sign(task.hole_offsets[1]))
+    assert solvable(task)
+
+
+def test_explicit_offsets_override_the_draw_and_are_checked():
+    offsets = [0.01, -0.02] * 6
+    task = peg_in_hole_task(2, hole_offsets=offsets)
+    assert task.hole_offsets == ((0.01, -0.02),) * 6
+    with pytest.raises(TaskError, match='2 values'):
+        peg_in_hole_task(2, hole_offsets=[0.01, 0.02, 0.03])
+    with pytest.raises(TaskError, match='leaves the layer'):
+        peg_in_hole_task(2, hole_diameters=[0.074], hole_offsets=[0.0425, 0.0] * 6)
 
 
 def test_task_is_a_function_of_its_seed_and_round_trips():
@@ -56,6 +104,9 @@ def test_task_is_a_function_of_its_seed_and_round_trips():
     (dict(layers=7), 'layers must be 1..6'),
     (dict(hole_diameters=[0.05]), 'does not fit'),
     (dict(hole_diameters=[0.058, 0.074]), 'needs 1 or 6 values'),
+    (dict(draw='random'), 'draw must be one of'),
+    (dict(case='edge'), 'case must be one of'),
+    (dict(case='corner', layers=1), 'at least 2 layers'),
 ])
 def test_task_refuses_bad_variants(kwargs, message):
     with pytest.raises(TaskError, match=message):

@@ -27,9 +27,12 @@ from adept_sim.fixtures.peg_in_hole import LAYER_THICKNESS_M
 from assembly_supervisor.automaton import Automaton, on_status, State, Transition
 from assembly_supervisor.behaviours import (Approach, BoundaryLocation, GoTo, Move, PathSearch,
                                             RectangularPath, SpiralPath)
-from assembly_supervisor.spec import AssemblyParams, AssemblySpec
+from assembly_supervisor.spec import (AssemblyParams, AssemblySpec,
+                                      default_controller_settings, settings_with)
 
 STRATEGIES = ('thesis', 'improved')
+ZERO_ALLOWED = ('drop_detect_m', 'aligned_margin_m', 'improved_drop_detect_m',
+                'improved_aligned_margin_m', 'blocked_share')
 OUTCOMES = ('assembled', 'no_solution', 'aborted', 'failed')
 
 
@@ -41,30 +44,51 @@ class PegParams(AssemblyParams):
                           'improved: known centre, adapted spiral', choices=STRATEGIES)
     search_force_n: float = 20.0          # press during search initialization and search
     move_force_n: float = 30.0            # press during moves
-    found_hole_force_n: float = 5.0       # "found hole": Fz below this ...
+    # "found hole": Fz falls to about 0 N (thesis) ...
+    found_hole_force_n: float = param(1.0, '"found hole": Fz below this (N; thesis: ~0 N)')
     found_hole_time_s: float = 0.010      # ... for this long (a bounce is shorter)
     press_established_n: float = 15.0     # the search press counts once Fz reached this
-    # "found hole" also when Z falls this far below the surface the search started on.
-    drop_detect_m: float = 0.003
-    contact_force_n: float = 24.0         # "contacted layer": Fz above this
+    # "found hole" also when Z falls this far below the surface the search started on
+    # (position validation; 0: off, as the thesis).
+    drop_detect_m: float = param(0.0, '"found hole" also on a fall of this much below the '
+                                 'searched surface (m; 0: off, thesis)', low=0.0)
+    contact_force_n: float = param(30.0, '"contacted layer": Fz above this (N; thesis 30)')
     layer_thickness_m: float = LAYER_THICKNESS_M
     genuine_descent_m: float = 0.006      # thesis code: z0 - Z > 6 mm
-    aligned_margin_m: float = 0.002       # "holes aligned": z0 - Z > thickness + margin
+    aligned_margin_m: float = param(0.0, '"holes aligned": z0 - Z > thickness + this (m; '
+                                    'thesis 0: 11 mm)', low=0.0)
+    # The improved strategy's event thresholds (release 0.2's, measured: see README).
+    improved_found_hole_force_n: float = 5.0
+    improved_drop_detect_m: float = param(0.003, 'improved: position validation of "found '
+                                          'hole"', low=0.0)
+    improved_contact_force_n: float = 24.0
+    improved_aligned_margin_m: float = param(0.002, 'improved: "holes aligned" margin',
+                                             low=0.0)
     approach_clearance_m: float = 0.010   # approach height above layer 1
     approach_speed_m_s: float = 0.05
     init_speed_m_s: float = 0.02          # search initialization
     search_speed_m_s: float = 0.010       # thesis strategy: fixed
     search_spacing_m: float = 0.005       # thesis strategy: rectangle growth per leg pair
-    search_range_m: float = 0.050         # half side / radius of the searched area
+    # Half side of the searched square: holes reach 42.5 mm + 15 mm of play off the centre.
+    search_range_m: float = 0.060
     boundary_speed_m_s: float = 0.015
     boundary_force_n: float = 10.0
     boundary_max_travel_m: float = 0.060
     spiral_pitch_per_clearance: float = 1.6   # improved: pitch = this x radial clearance
     spiral_speed_per_clearance: float = 6.0   # improved: speed = this x clearance per s
     spiral_max_speed_m_s: float = 0.05
+    # A search held back this far from its attractor is blocked (the layers above against
+    # the container walls); an exhausted search blocked for this share found no reachable
+    # hole: no_solution.
+    blocked_lag_m: float = 0.015
+    blocked_share: float = param(0.05, 'share of an exhausted search spent blocked that '
+                                 'makes it no_solution (else failed)', low=0.0, high=1.0)
+    ifc_xy_stiffness_n_per_m: float = param(15000.0, 'x-y springs under ifc (no inner servo '
+                                            "masks the joints' friction)", low=100.0,
+                                            high=50000.0)
     move_timeout_s: float = 20.0
-    search_timeout_s: float = 240.0
-    total_timeout_s: float = 900.0
+    search_timeout_s: float = 420.0
+    total_timeout_s: float = 1800.0
 
     @classmethod
     def label(cls) -> str:
@@ -77,15 +101,26 @@ class PegParams(AssemblyParams):
             value = getattr(self, f.name)
             if isinstance(value, str):
                 continue
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0.0):
-                raise ParamError(f'{f.name} must be a positive number, got {value!r}')
-        if self.found_hole_force_n >= self.press_established_n:
-            raise ParamError('found_hole_force_n must be below press_established_n')
+            may_be_zero = f.name in ZERO_ALLOWED
+            if not (isinstance(value, (int, float)) and math.isfinite(value)
+                    and (value >= 0.0 if may_be_zero else value > 0.0)):
+                kind = 'a number >= 0' if may_be_zero else 'a positive number'
+                raise ParamError(f'{f.name} must be {kind}, got {value!r}')
+        for prefix in ('', 'improved_'):
+            found = getattr(self, f'{prefix}found_hole_force_n')
+            contact = getattr(self, f'{prefix}contact_force_n')
+            if found >= self.press_established_n:
+                raise ParamError(f'{prefix}found_hole_force_n must be below '
+                                 'press_established_n')
+            if contact > self.move_force_n:
+                raise ParamError(f'{prefix}contact_force_n must not exceed move_force_n (the '
+                                 'press alone must trigger "contacted layer")')
         if self.press_established_n > self.search_force_n:
             raise ParamError('press_established_n must not exceed search_force_n')
-        if self.contact_force_n > self.move_force_n:
-            raise ParamError('contact_force_n must not exceed move_force_n (the press '
-                             'alone must trigger "contacted layer")')
+
+    def pick(self, name: str) -> float:
+        """Return the strategy's value of a threshold that the improved strategy changes."""
+        return getattr(self, f'improved_{name}' if self.strategy == 'improved' else name)
 
 
 @dataclass(frozen=True)
@@ -134,8 +169,13 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
         clearance = knowledge.clearances[ctx.memory['layer'] - 1]
         return min(p.spiral_max_speed_m_s, p.spiral_speed_per_clearance * clearance)
 
+    found_hole_n = p.pick('found_hole_force_n')
+    drop_detect_m = p.pick('drop_detect_m')
+    contact_n = p.pick('contact_force_n')
+    aligned_margin_m = p.pick('aligned_margin_m')
     search = PathSearch(search_path, speed_m_s=search_speed, force_n=p.search_force_n,
-                        established_n=p.press_established_n, low_n=p.found_hole_force_n)
+                        established_n=p.press_established_n, low_n=found_hole_n,
+                        blocked_lag_m=p.blocked_lag_m)
 
     def init_target(ctx):
         variables = ctx.memory.get('search')
@@ -147,7 +187,7 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
         return search.current_point(ctx)    # resume where the search stopped
 
     init = GoTo(init_target, speed_m_s=p.init_speed_m_s, force_n=p.search_force_n,
-                established_n=p.press_established_n, low_n=p.found_hole_force_n)
+                established_n=p.press_established_n, low_n=found_hole_n)
     boundary = BoundaryLocation(speed_m_s=p.boundary_speed_m_s, force_n=p.boundary_force_n,
                                 max_travel_m=p.boundary_max_travel_m)
     move = Move(p.move_force_n)
@@ -156,7 +196,7 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
                         speed_m_s=p.approach_speed_m_s)
 
     def dropped(ctx):
-        return ctx.z < ctx.memory['surface_z'] - p.drop_detect_m
+        return drop_detect_m > 0.0 and ctx.z < ctx.memory['surface_z'] - drop_detect_m
 
     def found_hole(ctx):
         # The force drop of the thesis, or (position validation) a fall below the surface:
@@ -172,7 +212,7 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
         return ctx.memory['z0'] - ctx.z
 
     def contacted(ctx):
-        return ctx.fz > p.contact_force_n
+        return ctx.fz > contact_n
 
     def genuine(ctx):
         return descent(ctx) > p.genuine_descent_m
@@ -185,7 +225,7 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
             ctx.memory['false_events'] = ctx.memory.get('false_events', 0) + 1
 
     def aligned(ctx):
-        return descent(ctx) > p.layer_thickness_m + p.aligned_margin_m
+        return descent(ctx) > p.layer_thickness_m + aligned_margin_m
 
     def on_aligned(ctx):
         ctx.memory['z0'] -= p.layer_thickness_m
@@ -203,6 +243,28 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
         def action(ctx):
             ctx.memory['reason'] = ctx.memory.get('reason') or reason(ctx)
         return action
+
+    def blocked_share(ctx):
+        variables = ctx.memory.get('search') or {}
+        return variables.get('blocked_s', 0.0) / max(variables.get('searched_s', 0.0), 1e-9)
+
+    def blocked(ctx):
+        return blocked_share(ctx) > p.blocked_share
+
+    def search_values(ctx):
+        return dict(guard_values(ctx), blocked_share=round(blocked_share(ctx), 3))
+
+    def on_exhausted(ctx):
+        layer = ctx.memory['layer']
+        if blocked(ctx):
+            ctx.memory['reason'] = (
+                f'no reachable hole on layer {layer}: the peg was held back from its search '
+                f'path over {100 * blocked_share(ctx):.0f}% of the search (the layers above '
+                f'stop against the container walls); the configuration has no solution')
+        else:
+            ctx.memory['reason'] = (f'no hole found on layer {layer} within '
+                                    f'{p.search_range_m * 1e3:.0f} mm')
+        ctx.memory['blocked_share'] = round(blocked_share(ctx), 3)
 
     def start(ctx):
         ctx.memory.update(layer=1, z0=None, search=None, boundary_done=False,
@@ -232,10 +294,10 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
     for i in range(1, n + 1):
         found = Transition('found hole', found_hole, (f'M{i + 1}',), action=on_found_hole,
                            values=guard_values)
-        exhausted = on_status('exhausted', ('FAILED',), event='search exhausted',
-                              action=fail(lambda ctx: f'no hole found on layer '
-                                                      f"{ctx.memory['layer']} within "
-                                                      f'{p.search_range_m * 1e3:.0f} mm'))
+        exhausted = on_status('exhausted', ('NO_SOLUTION', 'FAILED'),
+                              event='search exhausted', action=on_exhausted,
+                              choose=lambda ctx: 'NO_SOLUTION' if blocked(ctx) else 'FAILED',
+                              values=search_values)
         substates = [
             State('search_initialization', init, transitions=[
                 found, on_status('arrived', ('search',))]),
@@ -255,9 +317,21 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
                             timeout_s=p.search_timeout_s,
                             on_enter=lambda ctx: ctx.memory.update(surface_z=ctx.z)))
     states.append(State('ACCEPT', outcome='assembled'))
+    states.append(State('NO_SOLUTION', outcome='no_solution'))
     states.append(State('FAILED', outcome='failed'))
     return Automaton('peg_in_hole', states, 'APPROACH', OUTCOMES,
                      timeout_s=p.total_timeout_s)
+
+
+def controller_settings(params: PegParams) -> dict:
+    """Return the peg's gains: the default ones, stiffer x-y springs under ifc."""
+    if params.controller != 'ifc':
+        return default_controller_settings(params)
+    k_xy = params.ifc_xy_stiffness_n_per_m
+    b_xy = 150.0 * math.sqrt(k_xy / 2000.0)       # the default's ratio on the same inertia
+    defaults = default_controller_settings(params)
+    return settings_with(k_vir=[k_xy, k_xy] + defaults['k_vir'][2:],
+                         b_vir=[b_xy, b_xy] + defaults['b_vir'][2:])
 
 
 def peg_figures(automaton: Automaton) -> dict:
@@ -284,4 +358,5 @@ def build(task, params: PegParams) -> Automaton:
 
 
 ASSEMBLY = AssemblySpec(name='peg_in_hole', params=PegParams, build=build,
-                        figures=peg_figures, description='multi-tier peg-in-hole (thesis 5.5)')
+                        figures=peg_figures, controller_settings=controller_settings,
+                        description='multi-tier peg-in-hole (thesis 5.5)')
