@@ -13,6 +13,7 @@ import importlib
 import os
 from pathlib import Path
 import re
+import struct
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -253,16 +254,26 @@ class BagMessage:
     schema: Schema = field(repr=False, default=None)
 
 
+MCAP_MAGIC = b'\x89MCAP0\r\n'
+
+
 def _open_reader(path):
     path = Path(path)
     if not path.is_file():
         raise BagError(f'no bag at {path}')
+    size = path.stat().st_size
+    if size == 0:
+        raise BagError(f'{path} is empty (0 bytes): no MCAP file')
+    with open(path, 'rb') as f:
+        if f.read(len(MCAP_MAGIC)) != MCAP_MAGIC[:size]:
+            raise BagError(f'{path} is not an MCAP file (it does not begin with the MCAP '
+                           'magic bytes)')
     f = open(path, 'rb')
-    reader = make_reader(f)
     try:
+        reader = make_reader(f)
         reader.get_summary()
         header = reader.get_header()
-    except (McapError, EOFError, ValueError, OSError) as error:
+    except (McapError, EOFError, ValueError, OSError, struct.error) as error:
         f.close()
         raise BagError(f'{path} is not a complete MCAP file ({error}); a recorder that was '
                        f'killed leaves such files: `bag recover {path}` restores every '

@@ -150,3 +150,35 @@ def test_truncated_bag_is_refused_clearly_and_recovered(tmp_path):
     assert fixed[-1].log_time_ns <= originals[-1][3]
     assert bag_info(tmp_path / 'fixed.mcap')['metadata']['recovered'][
         'dropped_incomplete_tail'] == 'True'
+
+
+@pytest.mark.parametrize('content, expected', [
+    (b'', 'is empty (0 bytes)'),
+    (b'\x01\x02\x03', 'is not an MCAP file'),
+    (b'hello, this is a text file and not a bag at all\n', 'is not an MCAP file'),
+    (b'\x89MCAP0\r\n\x01\x05\x00', 'is not a complete MCAP file'),
+])
+@pytest.mark.parametrize('command', ['info', 'plot', 'redrive', 'render'])
+def test_bag_commands_on_a_broken_file_print_one_line_and_exit_1(tmp_path, capsys, content,
+                                                                 expected, command):
+    from assembly_records import bag_cli
+    path = tmp_path / 'broken.mcap'
+    path.write_bytes(content)
+    with pytest.raises(SystemExit) as stop:
+        bag_cli.main([command, str(path)])
+    assert stop.value.code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f'bag {command}: ') and expected in err[0]
+
+
+def test_the_player_refuses_a_broken_file_with_one_line(tmp_path):
+    import subprocess
+    import sys
+    path = tmp_path / 'broken.mcap'
+    path.write_bytes(b'PK\x03\x04 a zip file')
+    done = subprocess.run([sys.executable, '-m', 'assembly_records.player_node', '--ros-args',
+                           '-p', f'bag:={path}'], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 1
+    lines = [line for line in (done.stdout + done.stderr).splitlines() if line.strip()]
+    assert lines == [f'bag_player: {path} is not an MCAP file (it does not begin with the '
+                     'MCAP magic bytes)']
