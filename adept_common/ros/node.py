@@ -16,12 +16,13 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
                                 SetParametersResult)
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 # Errors a node raises at start-up for bad input (parameters, files): one line, exit 1.
-STARTUP_ERRORS = (ValueError, TypeError, KeyError, OSError, RCLError)
+STARTUP_ERRORS = (ValueError, TypeError, KeyError, OSError, RCLError, ParameterException)
 EXIT_STARTUP_ERROR = 1
 
 
@@ -103,8 +104,36 @@ def spin_executor(executor, keep_running: Callable[[], bool], period_s: float = 
             raise           # a real failure; at shutdown the context is gone
 
 
+def check_params_files(args=None) -> None:
+    """Parse every --params-file of the command line first: a YAML error is one line.
+
+    (rcl's own parser reports only "Failed to parse global arguments" and a C source line.)
+    """
+    import yaml
+    argv = list(sys.argv if args is None else args)
+    for flag, path in zip(argv, argv[1:]):
+        if flag != '--params-file':
+            continue
+        try:
+            with open(path, encoding='utf-8') as f:
+                data = yaml.safe_load(f)
+        except OSError as error:
+            raise ValueError(f'parameter file {path}: {error.strerror}') from None
+        except yaml.YAMLError as error:
+            mark = getattr(error, 'problem_mark', None)
+            where = f' at line {mark.line + 1}, column {mark.column + 1}' if mark else ''
+            problem = getattr(error, 'problem', None) or 'not valid YAML'
+            raise ValueError(f'parameter file {path}: YAML error{where}: {problem}') from None
+        if not isinstance(data, dict) or not all(
+                isinstance(v, dict) and isinstance(v.get('ros__parameters'), dict)
+                for v in data.values()):
+            raise ValueError(f'parameter file {path}: expected "<node name or /**>: '
+                             'ros__parameters: {name: value}" at the top level')
+
+
 def init_quietly(args=None) -> StopRequest:
     """Initialise rclpy without its signal handlers and install ours; return the request."""
+    check_params_files(args)
     stop = StopRequest().install()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     return stop

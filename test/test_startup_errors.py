@@ -1,0 +1,47 @@
+"""Start-up with bad input: every node prints one line naming the problem and exits 1."""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+pytestmark = pytest.mark.unit
+
+NODES = {'adept_sim': 'adept_sim.sim_node', 'nac_controller': 'adept_nac.controller_node',
+         'ft_sensor': 'adept_sim.ft_sensor_node'}
+
+
+def start(module: str, *ros_args, tmp_path) -> tuple:
+    env = dict(os.environ, ROS_DOMAIN_ID='97', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    done = subprocess.run([sys.executable, '-m', module, '--ros-args', *map(str, ros_args)],
+                          capture_output=True, text=True, timeout=60, env=env, cwd=tmp_path)
+    lines = [line for line in (done.stdout + done.stderr).splitlines()
+             if line.strip() and not line.startswith('pybullet build time')]
+    return done.returncode, lines
+
+
+@pytest.mark.parametrize('content, expected', [
+    ('a: [b\n', 'YAML error at line 2'),
+    ('nac_controller:\n  kp: 3\n', 'expected "<node name or /**>: ros__parameters'),
+])
+@pytest.mark.parametrize('name', sorted(NODES))
+def test_a_broken_parameter_file_is_one_line(tmp_path, name, content, expected):
+    path = tmp_path / 'bad.yaml'
+    path.write_text(content)
+    code, lines = start(NODES[name], '--params-file', path, tmp_path=tmp_path)
+    assert code == 1 and len(lines) == 1, lines
+    assert lines[0].startswith(f'{name}: cannot start: parameter file {path}') \
+        and expected in lines[0]
+
+
+@pytest.mark.parametrize('name, args, expected', [
+    ('adept_sim', ('-p', 'dt_s:=-1.0'), 'dt_s out of range'),
+    ('adept_sim', ('-p', 'clock_mode:=warp'), 'clock_mode must be one of'),
+    ('nac_controller', ('-p', 'kp:=[1.0,2.0]'), 'kp needs 4 values, got 2'),
+    ('nac_controller', ('--params-file', '/nonexistent/p.yaml'), 'No such file'),
+])
+def test_a_bad_start_up_value_is_one_line(tmp_path, name, args, expected):
+    code, lines = start(NODES[name], *args, tmp_path=tmp_path)
+    assert code == 1 and len(lines) == 1, lines
+    assert lines[0].startswith(f'{name}: cannot start: ') and expected in lines[0]
