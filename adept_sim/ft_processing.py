@@ -17,6 +17,12 @@ from adept_common.seeding import seeded_rng
 NOISE_STREAM = 'ft_sensor/noise'
 
 
+# A decoupling matrix is an invertible calibration: a condition number above this loses or
+# amplifies whole channels. Noise beyond these is no sensor (the JR3 reads 85 N, 8 N m).
+MAX_DECOUPLING_CONDITION = 1e6
+MAX_NOISE_STD = np.array([10.0, 10.0, 10.0, 1.0, 1.0, 1.0])
+
+
 class FtConfigError(ValueError):
     """Sensor processing parameters are invalid."""
 
@@ -37,12 +43,21 @@ class FtConfig:
             raise FtConfigError('decoupling matrix needs 36 values (6x6, row-major)')
         if not np.all(np.isfinite(self.decoupling)):
             raise FtConfigError('decoupling matrix must be finite')
-        if np.asarray(self.noise_std).shape != (6,) or np.any(np.asarray(self.noise_std) < 0):
-            raise FtConfigError('noise_std needs 6 non-negative values')
+        condition = np.linalg.cond(self.decoupling)
+        if not condition < MAX_DECOUPLING_CONDITION:
+            raise FtConfigError(f'decoupling matrix is singular or nearly so (condition number '
+                                f'{condition:.3g}, at most {MAX_DECOUPLING_CONDITION:g}): it '
+                                'would lose or amplify whole channels')
+        noise = np.asarray(self.noise_std, float)
+        if noise.shape != (6,) or not np.all(np.isfinite(noise)) or np.any(noise < 0):
+            raise FtConfigError('noise_std needs 6 finite, non-negative values')
+        if np.any(noise > MAX_NOISE_STD):
+            raise FtConfigError(f'noise_std above the sensor range: at most '
+                                f'{MAX_NOISE_STD[0]:g} N and {MAX_NOISE_STD[3]:g} N m')
         if not 0.0 < self.cutoff_hz < 0.5 / self.dt_s:
             raise FtConfigError(f'cutoff_hz must lie in (0, {0.5 / self.dt_s:g}) Hz, '
                                 f'got {self.cutoff_hz}')
-        if not self.saturation_force_n > 0.0:
+        if not (math.isfinite(self.saturation_force_n) and self.saturation_force_n > 0.0):
             raise FtConfigError('saturation_force_n must be positive')
         if self.tare_samples < 1:
             raise FtConfigError('tare_samples must be >= 1')

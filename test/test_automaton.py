@@ -354,6 +354,10 @@ def test_thesis_thresholds_are_the_defaults_and_improved_keeps_release_0_2s():
         PegParams.create(improved_contact_force_n=31.0)
     with pytest.raises(ParamError, match='drop_detect_m must be >= 0'):
         PegParams.create(drop_detect_m=-0.001)
+    with pytest.raises(ParamError, match='search_force_n must be at most 100 N'):
+        PegParams.create(search_force_n=1e9)
+    with pytest.raises(ParamError, match='search_speed_m_s must be at most 0.2 m/s'):
+        PegParams.create(search_speed_m_s=5.0)
 
 
 @pytest.mark.parametrize('strategy, found', [('thesis', False), ('improved', True)])

@@ -37,7 +37,14 @@ def test_filter_has_unit_dc_gain_and_minus_3_db_at_cutoff():
 @pytest.mark.parametrize('overrides, message', [
     ({'cutoff_hz': 600.0}, 'cutoff_hz must lie in'),
     ({'decoupling': np.eye(5)}, 'decoupling matrix needs 36 values'),
-    ({'noise_std': -np.ones(6)}, 'noise_std needs 6 non-negative'),
+    ({'noise_std': -np.ones(6)}, 'noise_std needs 6 finite, non-negative'),
+    ({'noise_std': np.array([np.nan, 0.3, 0.3, 0.01, 0.01, 0.01])},
+     'noise_std needs 6 finite, non-negative'),
+    ({'noise_std': np.full(6, np.inf)}, 'noise_std needs 6 finite'),
+    ({'noise_std': np.array([50.0, 0.3, 0.3, 0.01, 0.01, 0.01])}, 'above the sensor range'),
+    ({'decoupling': np.diag([1.0, 1.0, 1.0, 1.0, 1.0, 0.0])}, 'singular or nearly so'),
+    ({'decoupling': np.ones((6, 6))}, 'singular or nearly so'),
+    ({'saturation_force_n': float('nan')}, 'saturation_force_n must be positive'),
 ])
 def test_bad_board_parameters_are_refused(overrides, message):
     with pytest.raises(FtConfigError, match=message):

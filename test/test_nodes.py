@@ -58,7 +58,14 @@ def test_bad_gains_are_refused(node):
 def test_bad_sensor_parameters_are_refused(node):
     assert refused(node, 'decoupling_matrix', [1.0] * 35) == \
         'decoupling matrix needs 36 values (6x6, row-major)'
-    assert refused(node, 'noise_std', [-1.0] * 6) == 'noise_std needs 6 non-negative values'
+    assert refused(node, 'noise_std', [-1.0] * 6) == \
+        'noise_std needs 6 finite, non-negative values'
+    # ros2 param set /ft_sensor noise_std "[.nan, ...]": refused, the old noise kept.
+    assert 'finite' in refused(node, 'noise_std', [float('nan')] + [0.3] * 5)
+    assert np.all(np.isfinite(node.processor.config.noise_std))
+    singular = np.eye(6)
+    singular[5, 5] = 0.0
+    assert 'singular' in refused(node, 'decoupling_matrix', singular.ravel().tolist())
 
 
 @pytest.mark.parametrize('node', [controller], indirect=True)

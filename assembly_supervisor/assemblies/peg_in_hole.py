@@ -31,6 +31,10 @@ from assembly_supervisor.spec import (AssemblyParams, AssemblySpec,
                                       default_controller_settings, settings_with)
 
 STRATEGIES = ('thesis', 'improved')
+# Upper bounds of every force and speed: the JR3 reads 85 N across and a press beyond this
+# only breaks layers; searches faster than this skip holes and hit walls hard.
+MAX_FORCE_N = 100.0
+MAX_SPEED_M_S = 0.2
 ZERO_ALLOWED = ('drop_detect_m', 'aligned_margin_m', 'improved_drop_detect_m',
                 'improved_aligned_margin_m', 'blocked_share')
 OUTCOMES = ('assembled', 'no_solution', 'aborted', 'failed')
@@ -106,6 +110,14 @@ class PegParams(AssemblyParams):
                     and (value >= 0.0 if may_be_zero else value > 0.0)):
                 kind = 'a number >= 0' if may_be_zero else 'a positive number'
                 raise ParamError(f'{f.name} must be {kind}, got {value!r}')
+        for f in fields(self):
+            value, limit = getattr(self, f.name), None
+            if f.name.endswith('_n'):
+                limit, unit = MAX_FORCE_N, 'N'
+            elif f.name.endswith('_m_s'):
+                limit, unit = MAX_SPEED_M_S, 'm/s'
+            if limit is not None and value > limit:
+                raise ParamError(f'{f.name} must be at most {limit:g} {unit}, got {value!r}')
         for prefix in ('', 'improved_'):
             found = getattr(self, f'{prefix}found_hole_force_n')
             contact = getattr(self, f'{prefix}contact_force_n')
