@@ -139,10 +139,24 @@ class FtProcessor:
         self.samples += 1
         return self.filter(decoupled - self.bias)
 
-    def tare(self) -> np.ndarray:
-        """Zero the current load: bias = mean of the recent decoupled samples."""
+    def tare(self, max_change_n: float = None, max_change_nm: float = None) -> np.ndarray:
+        """Zero the current load: bias = mean of the recent decoupled samples.
+
+        With limits: refused (FtConfigError) when the bias would change by more than
+        max_change_n (force) or max_change_nm (moment): the sensor is loaded, by a contact or
+        a press, which a tare would fold into the bias.
+        """
         if not self.recent:
             raise FtConfigError('no samples to tare on yet')
-        self.bias = np.mean(np.array(self.recent), axis=0)
+        bias = np.mean(np.array(self.recent), axis=0)
+        change = bias - self.bias
+        force, moment = float(np.linalg.norm(change[:3])), float(np.linalg.norm(change[3:]))
+        if (max_change_n is not None and force > max_change_n) \
+                or (max_change_nm is not None and moment > max_change_nm):
+            raise FtConfigError(f'sensor loaded: {force:.1f} N and {moment:.2f} N m on it '
+                                f'(limits {max_change_n:g} N, {max_change_nm:g} N m); a tare '
+                                'now would fold a contact into the bias: unload the tool first '
+                                '(or raise tare_max_change_n for a new tool)')
+        self.bias = bias
         self.filter.reset(self.recent[-1] - self.bias)
         return self.bias.copy()

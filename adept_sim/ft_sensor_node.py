@@ -41,6 +41,11 @@ class FtSensorNode(Node):
                                                high=1000.0))
         p('tare_samples', 50, describe('samples averaged by /ft_sensor/tare', low=1,
                                        high=10000, integer=True))
+        p('tare_max_change_n', 5.0, describe('/ft_sensor/tare refuses when the bias would '
+                                             'change by more (N): the sensor is loaded',
+                                             low=0.1, high=500.0))
+        p('tare_max_change_nm', 0.5, describe('/ft_sensor/tare: the same for the moment (N m)',
+                                              low=0.01, high=50.0))
         p('tare_at_start', True, describe('tare once the first tare_samples have arrived '
                                           '(the tool weight is not a contact force)',
                                           read_only=True))
@@ -140,7 +145,8 @@ class FtSensorNode(Node):
 
     def _on_tare(self, request, response):
         try:
-            bias = self.processor.tare()
+            bias = self.processor.tare(self.get_parameter('tare_max_change_n').value,
+                                       self.get_parameter('tare_max_change_nm').value)
         except FtConfigError as error:
             response.success = False
             response.message = str(error)

@@ -124,3 +124,27 @@ def test_reconfiguring_keeps_the_tare_and_the_recent_samples():
     assert len(processor.recent) == 10
     out = [processor.process(np.array([1.0, 2.0, 30.0, 0.0, 0.0, 0.1])) for _ in range(200)]
     np.testing.assert_allclose(out[-1], 0.0, atol=1e-9)      # still tared
+
+
+def test_a_tare_under_load_is_refused_and_keeps_the_bias():
+    # The tool's weight tared at start, then a 20 N press: /ft_sensor/tare must not fold the
+    # press into the bias.
+    processor = FtProcessor(board_config(), seed=0)
+    tool = np.array([0.0, 0.0, -30.0, 0.0, 0.0, 0.0])
+    for _ in range(60):
+        processor.process(tool)
+    bias = processor.tare()                          # the start-up tare: no limits
+    for _ in range(60):
+        processor.process(tool)
+    assert np.allclose(processor.tare(5.0, 0.5), bias, atol=0.5)   # unloaded: accepted
+    bias = processor.bias.copy()
+    for _ in range(60):
+        processor.process(tool + np.array([0.0, 0.0, 20.0, 0.0, 0.0, 0.0]))
+    with pytest.raises(FtConfigError, match=r'sensor loaded: (19|20|21)\.\d N'):
+        processor.tare(5.0, 0.5)
+    np.testing.assert_array_equal(processor.bias, bias)
+    for _ in range(60):
+        processor.process(tool + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 1.0]))
+    with pytest.raises(FtConfigError, match=r'0\.\d N and (0\.9\d|1\.0\d) N m'):
+        processor.tare(5.0, 0.5)
+    np.testing.assert_array_equal(processor.bias, bias)
