@@ -462,3 +462,12 @@ def test_retract_and_release_and_depart():
     rising = depart.tick(context_at(1.5))
     assert rising.gripper is False and rising.pose[2] == pytest.approx(0.21)
     assert rising.velocity[2] == pytest.approx(0.01)
+
+
+@pytest.mark.parametrize('controller, extra', [('nac', 0.0), ('ifc', 12.0)])
+def test_under_ifc_the_presses_carry_the_uncompensated_nut_friction(controller, extra):
+    peg = KinematicPeg([(0.0, 0.0), (0.008, -0.004)])
+    automaton = peg_in_hole_automaton(knowledge_for(peg), PegParams.create(controller=controller))
+    assert automaton.states['M2'].behaviour.force_n == 30.0 + extra
+    assert automaton.states['S2/search'].behaviour.force_n == 20.0 + extra
+    assert automaton.states['S2/search_initialization'].behaviour.force_n == 20.0 + extra

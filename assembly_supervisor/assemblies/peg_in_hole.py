@@ -36,7 +36,7 @@ STRATEGIES = ('thesis', 'improved')
 MAX_FORCE_N = 100.0
 MAX_SPEED_M_S = 0.2
 ZERO_ALLOWED = ('drop_detect_m', 'aligned_margin_m', 'improved_drop_detect_m',
-                'improved_aligned_margin_m', 'blocked_share')
+                'improved_aligned_margin_m', 'blocked_share', 'ifc_press_allowance_n')
 OUTCOMES = ('assembled', 'no_solution', 'aborted', 'failed')
 
 
@@ -90,6 +90,9 @@ class PegParams(AssemblyParams):
     ifc_xy_stiffness_n_per_m: float = param(15000.0, 'x-y springs under ifc (no inner servo '
                                             "masks the joints' friction)", low=100.0,
                                             high=50000.0)
+    ifc_press_allowance_n: float = param(12.0, 'added to the commanded presses under ifc: the '
+                                         "J3 nut's Coulomb friction (identified 12 N), which "
+                                         'ifc leaves uncompensated', low=0.0, high=40.0)
     move_timeout_s: float = 20.0
     search_timeout_s: float = 420.0
     total_timeout_s: float = 1800.0
@@ -185,7 +188,11 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
     drop_detect_m = p.pick('drop_detect_m')
     contact_n = p.pick('contact_force_n')
     aligned_margin_m = p.pick('aligned_margin_m')
-    search = PathSearch(search_path, speed_m_s=search_speed, force_n=p.search_force_n,
+    # Under ifc nothing compensates the J3 nut's friction: the commanded presses carry it, so
+    # that the sensed presses are the thesis' 20 N and 30 N.
+    extra = p.ifc_press_allowance_n if p.controller == 'ifc' else 0.0
+    search_force_n, move_force_n = p.search_force_n + extra, p.move_force_n + extra
+    search = PathSearch(search_path, speed_m_s=search_speed, force_n=search_force_n,
                         established_n=p.press_established_n, low_n=found_hole_n,
                         blocked_lag_m=p.blocked_lag_m)
 
@@ -198,11 +205,11 @@ def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automat
             return centre
         return search.current_point(ctx)    # resume where the search stopped
 
-    init = GoTo(init_target, speed_m_s=p.init_speed_m_s, force_n=p.search_force_n,
+    init = GoTo(init_target, speed_m_s=p.init_speed_m_s, force_n=search_force_n,
                 established_n=p.press_established_n, low_n=found_hole_n)
     boundary = BoundaryLocation(speed_m_s=p.boundary_speed_m_s, force_n=p.boundary_force_n,
                                 max_travel_m=p.boundary_max_travel_m)
-    move = Move(p.move_force_n)
+    move = Move(move_force_n)
     approach = Approach(lambda ctx: (*knowledge.approach,
                                      knowledge.layer1_top_z + p.approach_clearance_m, 0.0),
                         speed_m_s=p.approach_speed_m_s)
