@@ -27,6 +27,14 @@ VELOCITY_TOLERANCE = 2e-3
 FRESH_DATA_S = 1.0
 # A running assembly whose sensed data stop for this long (wall time) has lost its graph.
 STALL_S = 5.0
+# A running assembly whose sim time advanced less than this share of the wall time over
+# STALL_WINDOW_S has a stalled graph (lockstep with a dead node crawls at one step per
+# lockstep timeout): it fails on wall time, not on its sim-time timeouts.
+STALL_WINDOW_S = 10.0
+MIN_SIM_RATE = 0.01
+# nac_controller missing from the graph this long (wall) fails a running assembly (discovery
+# can miss a node for a moment).
+CONTROLLER_GONE_S = 2.0
 # The controller and the RCC must be configured within this (wall time) of a start.
 CONFIGURE_TIMEOUT_S = 10.0
 IDLE, CONFIGURING, RUNNING, FINISHED = 'IDLE', 'CONFIGURING', 'RUNNING', 'FINISHED'
@@ -91,6 +99,9 @@ class SupervisorCore:
         self.phase = IDLE
         self.task = None                 # the fixture adept_sim reports (a task object)
         self.controller_mode = None      # from /nac/mode
+        self.controller_alive = True     # nac_controller in the ROS graph (the node tells)
+        self.controller_missing_since = None
+        self.progress = None             # (wall, sim time) where the stall window began
         self.sensor_tared = False
         self.last_sense = None
         self.last_sense_wall = None
@@ -132,6 +143,8 @@ class SupervisorCore:
             return 'the force sensor is not tared yet'
         if self.controller_mode is None:
             return 'no controller: nothing on /nac/mode (is nac_controller running?)'
+        if not self.controller_alive:
+            return 'no controller: nac_controller is not in the ROS graph (it exited?)'
         return ''
 
     def request_start(self, run, params, now_wall: float, *, settings: dict = None) -> Actions:
@@ -275,10 +288,33 @@ class SupervisorCore:
         return self._finished(Actions())
 
     def watchdog(self, now_wall: float) -> Actions:
-        """Fail a running assembly whose sensed data stopped (wall time)."""
+        """Fail a running assembly whose graph stopped or stalled (wall time).
+
+        Sensed data stopped for STALL_S; nac_controller gone from the graph; or sim time
+        advancing at less than MIN_SIM_RATE of the wall time over STALL_WINDOW_S.
+        """
+        if not self.running:
+            self.progress = None
+            return Actions()
         if self.phase == RUNNING and self.last_sense_wall is not None \
                 and now_wall - self.last_sense_wall > STALL_S:
             return self.fail(f'no sensed data for {STALL_S:g} s (the graph stopped)')
+        if self.controller_alive:
+            self.controller_missing_since = None
+        elif self.controller_missing_since is None:
+            self.controller_missing_since = now_wall
+        elif now_wall - self.controller_missing_since >= CONTROLLER_GONE_S:
+            return self.fail('nac_controller left the ROS graph during the assembly')
+        sim_now = self.last_sense.t if self.last_sense is not None else 0.0
+        if self.progress is None:
+            self.progress = (now_wall, sim_now)
+        elif now_wall - self.progress[0] >= STALL_WINDOW_S:
+            advanced = sim_now - self.progress[1]
+            if self.phase == RUNNING and advanced < MIN_SIM_RATE * (now_wall - self.progress[0]):
+                return self.fail(f'the graph stalled: {advanced:.3f} s of sim time in '
+                                 f'{now_wall - self.progress[0]:.0f} s of wall time (a node '
+                                 'died or hangs?)')
+            self.progress = (now_wall, sim_now)
         return Actions()
 
     def _world_restarted(self, actions: Actions) -> None:

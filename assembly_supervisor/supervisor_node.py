@@ -140,6 +140,7 @@ class SupervisorNode(Node):
 
     # --- services ----------------------------------------------------------------------
     def _on_start(self, name: str, request, response):
+        self.core.controller_alive = CONTROLLER_NODE in self.get_node_names()
         reason = self.core.not_ready(name, time.monotonic())
         params = None
         if not reason:
@@ -272,6 +273,7 @@ class SupervisorNode(Node):
         self.force_pub.publish(force_msg)
 
     def _watchdog(self) -> None:
+        self.core.controller_alive = CONTROLLER_NODE in self.get_node_names()
         self._act(self.core.watchdog(time.monotonic()))
 
     def _publish_diagnostics(self) -> None:

@@ -15,7 +15,8 @@ from assembly_records.policy import (assembly_file_name, PolicyError, SimClock, 
 from assembly_records.schedule import PlaybackSchedule
 from assembly_supervisor.assembly import AssemblyRun
 from assembly_supervisor.automaton import Automaton, Behaviour, Command, State, Transition
-from assembly_supervisor.runner import (CommandThrottle, CONFIGURE_TIMEOUT_S, STALL_S,
+from assembly_supervisor.runner import (CommandThrottle, CONFIGURE_TIMEOUT_S,
+                                        CONTROLLER_GONE_S, STALL_S, STALL_WINDOW_S,
                                         SupervisorCore)
 from assembly_supervisor.spec import AssemblyParams
 
@@ -213,6 +214,59 @@ def test_core_fails_a_start_it_cannot_configure_and_a_run_whose_data_stop():
     assert core.watchdog(100.0 + STALL_S / 2).results == []
     stalled = core.watchdog(100.0 + STALL_S + 0.1).results
     assert stalled[-1]['outcome'] == 'failed' and 'no sensed data' in stalled[-1]['reason']
+
+
+def running_core(seconds=100.0):
+    core = ready_core()
+    core.request_start(tiny_run(seconds=seconds), AssemblyParams.create(), 100.0)
+    core.configured('rcc', True)
+    core.configured('controller', True)
+    core.step(MS, np.zeros(4), np.zeros(4), 100.0)
+    assert core.phase == 'RUNNING'
+    return core
+
+
+def test_core_refuses_starts_and_fails_runs_without_a_live_controller():
+    core = ready_core()
+    core.controller_alive = False            # /nac/mode is latched: it outlives the node
+    assert 'nac_controller is not in the ROS graph' in core.not_ready('tiny', 100.0)
+    core = running_core()
+    core.controller_alive = False
+    assert core.watchdog(100.5).results == []            # discovery may miss it a moment
+    core.step(2 * MS, np.zeros(4), np.zeros(4), 101.0)
+    assert core.watchdog(100.5 + CONTROLLER_GONE_S / 2).results == []
+    ended = core.watchdog(100.5 + CONTROLLER_GONE_S).results
+    assert ended[-1]['outcome'] == 'failed' and 'nac_controller left' in ended[-1]['reason']
+    core = running_core()
+    core.controller_alive = False
+    core.watchdog(100.5)
+    core.controller_alive = True                          # back in time: no failure
+    core.watchdog(101.0)
+    core.controller_alive = False
+    assert core.watchdog(101.5).results == [] and core.running
+
+
+def test_core_fails_a_run_whose_sim_time_crawls_on_wall_time():
+    # A dead node in lockstep: adept_sim steps once per lockstep timeout, data keep coming.
+    core = running_core()
+    core.watchdog(100.0)
+    t_ns, wall = MS, 100.0
+    ended = []
+    while not ended and wall < 100.0 + 3 * STALL_WINDOW_S:
+        wall += 0.25
+        t_ns += MS                                        # 1 ms of sim time per 0.25 s
+        ended = core.step(t_ns, np.zeros(4), np.zeros(4), wall).results \
+            + core.watchdog(wall).results
+    assert ended and ended[-1]['outcome'] == 'failed', ended
+    assert 'the graph stalled' in ended[-1]['reason']
+    assert wall <= 100.0 + 2 * STALL_WINDOW_S + 0.5
+    core = running_core(seconds=1e6)                       # a healthy slow graph: no failure
+    t_ns, wall = MS, 100.0
+    for _ in range(200):
+        wall += 0.25
+        t_ns += 50 * MS                                   # 0.2 x real time
+        assert not core.step(t_ns, np.zeros(4), np.zeros(4), wall).results
+        assert not core.watchdog(wall).results
 
 
 def test_core_ends_the_run_on_a_simulator_reset_and_on_abort():
