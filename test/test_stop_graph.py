@@ -16,7 +16,7 @@ from assembly_rigs.graph import GraphProcess, isolated_domain_id, make_client, w
 pytestmark = pytest.mark.graph
 
 NOISE = ('Traceback', '[FATAL]', 'terminate called', 'Fatal Python error',
-         'error_already_set', 'KeyboardInterrupt', "context is invalid")
+         'error_already_set', 'KeyboardInterrupt', 'context is invalid')
 
 
 @pytest.mark.parametrize('how', ['ctrl_c_to_the_group', 'sigterm_to_bringup'])
