@@ -25,7 +25,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Bool, String
 from std_srvs.srv import SetBool, Trigger
 from visualization_msgs.msg import Marker, MarkerArray
 
@@ -124,6 +124,10 @@ class SimNode(Node):
         self.joint_pub = self.create_publisher(JointState, '/joint_states', LOCKSTEP_QOS)
         self.raw_pub = self.create_publisher(WrenchStamped, '/ft_sensor/raw', LOCKSTEP_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        # Whether the gripper holds the part (latched; on every change): the supervisor ends
+        # an assembly whose part someone else released.
+        self.gripper_pub = self.create_publisher(Bool, '/adept_sim/gripper_closed', LATCHED_QOS)
+        self._publish_gripper()
         self.create_subscription(JointState, '/joint_commands', self._on_command, LOCKSTEP_QOS,
                                  raw=True)
         self.create_service(Trigger, '/adept_sim/reset', self._on_reset)
@@ -157,6 +161,8 @@ class SimNode(Node):
                                 gui=self.get_parameter('gui').value)
         self.world.reset(self.initial_q)
         self._add_plate()
+        if hasattr(self, 'gripper_pub'):
+            self._publish_gripper()
 
     def _add_plate(self) -> None:
         try:
@@ -367,11 +373,17 @@ class SimNode(Node):
         self.world.reset(self.initial_q)
         self._build_fixture()
         self.gate.reset()
+        self._publish_gripper()
         response.success = True
         response.message = 'world reset to the initial joint positions, sim time 0' + (
             f', fixture {self.task.name} seed {self.task.seed} rebuilt' if self.task else '')
         self._publish_state()
         return response
+
+    def _publish_gripper(self) -> None:
+        world = getattr(self, 'world', None)
+        if world is not None:
+            self.gripper_pub.publish(Bool(data=bool(world.grasped)))
 
     def _on_gripper(self, request, response):
         try:
@@ -382,6 +394,7 @@ class SimNode(Node):
                 self.world.release_part()
                 response.message = 'part released'
             response.success = True
+            self._publish_gripper()
         except WorldError as error:
             response.success = False
             response.message = str(error)

@@ -287,6 +287,14 @@ class SupervisorCore:
         self.run.fail(reason)
         return self._finished(Actions())
 
+    def gripper_changed(self, closed: bool) -> Actions:
+        """adept_sim reports its gripper; a release nobody here asked for ends the run."""
+        if self.running and not closed and self.gripper is not False:
+            state = self.state_name
+            return self.fail(f'the part was released by a /adept_sim/gripper call from outside '
+                             f'the supervisor during the assembly (in {state})')
+        return Actions()
+
     def watchdog(self, now_wall: float) -> Actions:
         """Fail a running assembly whose graph stopped or stalled (wall time).
 

@@ -22,7 +22,7 @@ from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, Paramet
 from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import String
+from std_msgs.msg import Bool, String
 from std_srvs.srv import SetBool, Trigger
 
 from adept_common import registry
@@ -86,6 +86,8 @@ class SupervisorNode(Node):
                                  LOCKSTEP_QOS, raw=True)
         self.create_subscription(String, '/scene/task', self._on_task, LATCHED_QOS)
         self.create_subscription(String, '/nac/mode', self._on_mode, LATCHED_QOS)
+        self.create_subscription(Bool, '/adept_sim/gripper_closed', self._on_gripper_state,
+                                 LATCHED_QOS)
         for name in self.assemblies:
             self.create_service(Trigger, f'/assembly/start_{name}',
                                 lambda request, response, name=name:
@@ -271,6 +273,9 @@ class SupervisorNode(Node):
         self.attractor_pub.publish(pose_msg)
         self.velocity_pub.publish(velocity_msg)
         self.force_pub.publish(force_msg)
+
+    def _on_gripper_state(self, msg) -> None:
+        self._act(self.core.gripper_changed(bool(msg.data)))
 
     def _watchdog(self) -> None:
         self.core.controller_alive = CONTROLLER_NODE in self.get_node_names()

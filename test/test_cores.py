@@ -337,3 +337,17 @@ def test_sim_clock_interpolates_between_ticks_and_never_goes_back():
     assert clock.now() == 1_020 * MS
     clock.tick(5 * MS)                          # a simulator reset
     assert clock.now() >= 5 * MS
+
+
+def test_core_ends_the_run_when_someone_else_releases_the_part():
+    core = running_core()
+    assert core.gripper_changed(True).results == []
+    ended = core.gripper_changed(False).results
+    assert ended[-1]['outcome'] == 'failed'
+    assert 'released by a /adept_sim/gripper call from outside' in ended[-1]['reason']
+    assert not core.running
+    assert core.gripper_changed(False).results == []      # idle: nothing to end
+    # The assembly's own release (its command) is no failure.
+    core = running_core()
+    core.gripper = False
+    assert core.gripper_changed(False).results == [] and core.running
