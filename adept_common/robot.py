@@ -188,6 +188,33 @@ class RobotModel:
         q = np.asarray(q, dtype=float)
         return bool(np.all(q >= self.lower - 1e-12) and np.all(q <= self.upper + 1e-12))
 
+    def clamp_to_workspace(self, pose: np.ndarray, *, margin_m: float = 0.2,
+                           yaw_limit: float = 2.0 * TWO_PI) -> tuple:
+        """Return (pose, clamped): a pose far outside the workspace moved back to its edge.
+
+        An attractor may lie somewhat outside what the robot reaches (below a surface: the
+        spring presses); one more than margin_m beyond the reach (l1 + l2) or joint 3's z
+        travel, or turned beyond +-yaw_limit, is absurd (1e9 m) and is moved to that bound.
+        With a margin above the controller's max_distance, clamping never changes a command
+        that the spring's distance clamp would not already have limited.
+        """
+        pose = np.array(pose, dtype=float)
+        clamped = False
+        r = math.hypot(pose[0], pose[1])
+        r_max = self.l1_m + self.l2_m + margin_m
+        if r > r_max:
+            clamped = True
+            pose[:2] *= r_max / r
+        z_low = self.tip_z0_m + self.lower[2] - margin_m
+        z_high = self.tip_z0_m + self.upper[2] + margin_m
+        if not z_low <= pose[2] <= z_high:
+            clamped = True
+            pose[2] = min(max(pose[2], z_low), z_high)
+        if abs(pose[3]) > yaw_limit:
+            clamped = True
+            pose[3] = math.copysign(yaw_limit, pose[3])
+        return pose, clamped
+
     def inverse_kinematics(self, pose: np.ndarray, *, elbow_sign: float = 1.0) -> np.ndarray:
         """Closed-form SCARA inverse kinematics of the tip pose (x, y, z, yaw).
 

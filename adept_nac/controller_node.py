@@ -258,6 +258,7 @@ class ControllerNode(Node):
                 'mode': c.mode, 'cycles': c.cycles, 'rejected_inputs': self.rejected,
                 'saturated_cycles': c.saturated_cycles,
                 'distance_clamps': c.distance_clamps, 'wrench_clamps': c.wrench_clamps,
+                'attractor_clamps': c.attractor_clamps, 'force_clamps': c.force_clamps,
                 'safe_hold': c.safe_hold, 'stale_sensor_cycles': c.stale_cycles,
                 'force_override': ' '.join('x y z yaw'.split()[i] for i in
                                            np.flatnonzero(c.track.override.selection)),

@@ -63,6 +63,8 @@ class ControllerCycle:
         self.cycles = 0
         self.distance_clamps = 0
         self.wrench_clamps = 0
+        self.attractor_clamps = 0        # attractors moved onto the workspace
+        self.force_clamps = 0            # force commands beyond the wrench limits
         self.saturated_cycles = 0
         self.stale_cycles = 0
 
@@ -94,7 +96,9 @@ class ControllerCycle:
 
     def push_attractor(self, stamp_ns: int, pose) -> Optional[str]:
         """Queue an attractor pose; return a refusal reason (pd needs a reachable pose)."""
-        pose = np.asarray(pose, float)
+        pose, clamped = self.model.clamp_to_workspace(pose)
+        if clamped:                 # finite but absurd (e.g. 1e9 m): onto the workspace
+            self.attractor_clamps += 1
         try:
             target = self.ik(pose)
         except RobotModelError as error:
@@ -110,7 +114,13 @@ class ControllerCycle:
         self.track.push(stamp_ns, 'velocity', np.asarray(velocity, float), now_ns=self.now_ns)
 
     def push_force(self, stamp_ns: int, override: ForceOverride) -> None:
-        """Queue a per-axis force override."""
+        """Queue a per-axis force override (clamped to the admittance's wrench limits)."""
+        limit = np.asarray(self.admittance.gains.max_wrench, float)
+        wrench = np.asarray(override.wrench, float)
+        over = override.selection & (np.abs(wrench) > limit)
+        if np.any(over):
+            self.force_clamps += 1
+            override = ForceOverride(override.selection, np.clip(wrench, -limit, limit))
         self.track.push(stamp_ns, 'force', override, now_ns=self.now_ns)
 
     def push_joint_target(self, stamp_ns: int, q_target) -> Optional[str]:

@@ -114,6 +114,27 @@ def test_cycle_disabled_gives_zero_effort_and_pd_refuses_an_unreachable_target(c
     assert pd.push_attractor(0, pd.model.forward_kinematics(q)) is None
 
 
+def test_cycle_clamps_absurd_attractors_and_forces_and_counts_them(cycle_parts):
+    from adept_nac.admittance import ForceOverride
+    cycle = make_cycle(cycle_parts)
+    q, qd = np.array(HOME_Q), np.zeros(4)
+    here = cycle.model.forward_kinematics(q)
+    cycle.push_attractor(0, here + [0.02, 0.0, -0.03, 0.1])      # near: untouched
+    assert cycle.attractor_clamps == 0
+    cycle.push_attractor(MS, [1e9, 0.0, -1e9, 1e9])
+    assert cycle.attractor_clamps == 1
+    _, pose, _ = cycle.pending_targets[-1]
+    reach = cycle.model.l1_m + cycle.model.l2_m
+    assert np.all(np.isfinite(pose)) and np.hypot(*pose[:2]) <= reach + 0.2 + 1e-9
+    cycle.push_force(2 * MS, ForceOverride(np.array([False, False, True, False]),
+                                           np.array([0.0, 0.0, -1e9, 0.0])))
+    assert cycle.force_clamps == 1
+    out = cycle.step(3 * MS, q, qd, np.zeros(4))
+    limit = np.asarray(cycle.admittance.gains.max_wrench)
+    assert np.all(np.isfinite(out.command)) and np.all(np.abs(out.f_vir) <= limit + 1e-9)
+    assert np.all(np.abs(out.command) <= cycle.ident.command_limit + 1e-9)
+
+
 # --- the supervisor's command throttle and core ---------------------------------------------
 def test_throttle_sends_only_what_the_controller_cannot_extrapolate():
     throttle = CommandThrottle(5 * MS)
