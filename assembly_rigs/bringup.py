@@ -19,6 +19,7 @@ import tempfile
 import time
 
 from adept_common.resources import share_file
+from adept_common.ros.node import STOP_REASON_ENV
 
 # (name, module) in start order; every node but the simulator runs on sim time.
 NODES = (
@@ -30,9 +31,7 @@ NODES = (
 RECORDER = ('bag_recorder', 'assembly_records.recorder_node')
 STOP_GRACE_S = 5.0
 POLL_S = 0.1
-# bringup writes why the graph stops (a child that died) into this file, whose path the
-# children find in the environment: the supervisor names it in its final result.
-STOP_REASON_ENV = 'FGA_STOP_REASON_FILE'
+FIRST_TO_STOP = 'assembly_supervisor'
 
 
 def parse_args(argv=None) -> argparse.Namespace:
@@ -69,10 +68,19 @@ def ros_args(name: str, files: list) -> list:
 
 
 def stop(children: dict) -> bool:
-    """SIGINT every live child, then SIGTERM, then SIGKILL after the grace period.
+    """Stop the supervisor first, then every other child: SIGINT, SIGTERM, SIGKILL.
 
-    Returns whether every child stopped on the first signal.
+    The supervisor goes first so that a running assembly's final result (naming the cause)
+    reaches the recorder before the recorder closes its bag. Returns whether every child
+    stopped on the first signal.
     """
+    first = {n: c for n, c in children.items() if n == FIRST_TO_STOP}
+    rest = {n: c for n, c in children.items() if n != FIRST_TO_STOP}
+    clean = _stop_group(first)
+    return _stop_group(rest) and clean
+
+
+def _stop_group(children: dict) -> bool:
     for k, sig in enumerate((signal.SIGINT, signal.SIGTERM, signal.SIGKILL)):
         live = {n: c for n, c in children.items() if c.poll() is None}
         if not live:

@@ -13,6 +13,7 @@ JSON, the same shape for every assembly).
 """
 
 import json
+import os
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -33,7 +34,7 @@ from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.messages import decode_wrench, parse_joint_state, set_header, set_yaw
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
-                                   refuse, run_node)
+                                   refuse, run_node, STOP_REASON_ENV)
 from adept_common.ros.params import declare_param_set, param_set_values
 from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from adept_common.stamp_sync import StampSync
@@ -42,6 +43,7 @@ from assembly_supervisor.runner import SupervisorCore
 from assembly_supervisor.spec import task_from_json
 
 CONTROLLER_NODE = 'nac_controller'
+FINAL_RESULT_GRACE_S = 0.5
 
 
 class SupervisorNode(Node):
@@ -274,6 +276,17 @@ class SupervisorNode(Node):
         self.velocity_pub.publish(velocity_msg)
         self.force_pub.publish(force_msg)
 
+    def destroy_node(self) -> None:
+        """A stop during an assembly ends it first: its final result names the cause."""
+        if self.core.running:
+            reason = stop_reason()
+            self._act(self.core.fail(reason))
+            self.get_logger().warning(f'assembly ended at stop: {reason}')
+            # Give the final result time to reach the recorder (reliable, latched) before
+            # the node and its publishers go.
+            time.sleep(FINAL_RESULT_GRACE_S)
+        super().destroy_node()
+
     def _on_gripper_state(self, msg) -> None:
         self._act(self.core.gripper_changed(bool(msg.data)))
 
@@ -295,6 +308,20 @@ class SupervisorNode(Node):
         publish_diagnostics(self, self.diag_pub, diagnostic_status(
             self, level=DiagnosticStatus.OK, message='running' if core.running else 'idle',
             values=values))
+
+
+def stop_reason() -> str:
+    """Why the graph stops: bringup's reason file (a node that died), else a stop request."""
+    path = os.environ.get(STOP_REASON_ENV)
+    if path:
+        try:
+            with open(path, encoding='utf-8') as f:
+                text = f.read().strip()
+            if text:
+                return text
+        except OSError:
+            pass
+    return 'the graph was stopped (SIGINT or SIGTERM) during the assembly'
 
 
 def main(args=None) -> None:

@@ -24,6 +24,9 @@ from rclpy.signals import SignalHandlerOptions
 # Errors a node raises at start-up for bad input (parameters, files): one line, exit 1.
 STARTUP_ERRORS = (ValueError, TypeError, KeyError, OSError, RCLError, ParameterException)
 EXIT_STARTUP_ERROR = 1
+# bringup writes why it stops the graph (a child that died) into the file this variable
+# names; the supervisor puts it in a running assembly's final result.
+STOP_REASON_ENV = 'FGA_STOP_REASON_FILE'
 
 
 def describe(text: str, *, read_only: bool = False, low: float = None, high: float = None,
