@@ -413,7 +413,16 @@ class SimNode(Node):
             self.steps_per_s = (self.world.step_count - mark_steps) / (now - mark_time)
         self.rate_mark = (now, self.world.step_count)
         gate = self.gate
-        if gate.safe_stop:
+        clocks = self.count_publishers('/clock')
+        if clocks > 1:
+            self.get_logger().error(
+                f'{clocks} publishers of /clock in this ROS domain: another simulator runs '
+                'here; nodes on sim time see two clocks (give each graph its own '
+                'ROS_DOMAIN_ID)', throttle_duration_sec=10.0)
+        if clocks > 1:
+            level, message = DiagnosticStatus.ERROR, (f'another simulator in this domain '
+                                                      f'({clocks} /clock publishers)')
+        elif gate.safe_stop:
             level, message = DiagnosticStatus.ERROR, 'safe stop: no valid commands'
         elif not gate.controller_seen:
             level, message = DiagnosticStatus.WARN, 'waiting for a controller'
@@ -424,6 +433,7 @@ class SimNode(Node):
         publish_diagnostics(self, self.diag_pub, diagnostic_status(self, level=level,
                             message=message, values={
                                 'clock_mode': self.clock_mode,
+                                'clock_publishers': clocks,
                                 'step': self.world.step_count,
                                 'sim_time_s': f'{self.world.time_s:.3f}',
                                 'steps_per_s': f'{self.steps_per_s:.1f}',

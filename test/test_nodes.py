@@ -1,7 +1,9 @@
 """Nodes with real rclpy in this process: invalid parameters are refused with a reason."""
 
+from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
+import rclpy
 from rclpy.parameter import Parameter
 
 pytestmark = pytest.mark.unit
@@ -40,6 +42,29 @@ def test_unknown_clock_mode_is_refused(node):
     assert refused(node, 'clock_mode', 'warp') == \
         "clock_mode must be one of lockstep, realtime; got 'warp'"
     assert node.set_parameters([Parameter('clock_mode', value='realtime')])[0].successful
+
+
+@pytest.mark.parametrize('node', [sim], indirect=True)
+def test_a_second_simulator_in_the_domain_is_reported(node):
+    import time
+    from rclpy.qos import QoSProfile
+    from rosgraph_msgs.msg import Clock
+    published = []
+    node.diag_pub.publish = published.append          # read what the node would publish
+    node._publish_diagnostics()
+    assert published[-1].status[0].level != DiagnosticStatus.ERROR
+    other = rclpy.create_node('other_simulator')
+    try:
+        other.create_publisher(Clock, '/clock', QoSProfile(depth=1))
+        deadline = time.monotonic() + 10.0
+        while node.count_publishers('/clock') < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        node._publish_diagnostics()
+        status = published[-1].status[0]
+        assert status.level == DiagnosticStatus.ERROR
+        assert status.message == 'another simulator in this domain (2 /clock publishers)'
+    finally:
+        other.destroy_node()
 
 
 @pytest.mark.parametrize('node', [controller], indirect=True)
