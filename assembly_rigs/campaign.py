@@ -209,7 +209,13 @@ def _trial_job(job: tuple) -> tuple:
 
 
 def _ignore_sigint() -> None:
+    """Worker set-up: Ctrl-C is the driver's; SIGTERM (the driver's stop) kills at once.
+
+    Forked workers inherit the driver's handlers, which only note a stop: without resetting
+    SIGTERM a running trial would ignore the driver's terminate() and finish first.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the driver stops workers itself
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 # --- the campaign folder ------------------------------------------------------------------

@@ -164,3 +164,20 @@ def test_ctrl_c_stops_cleanly_and_the_campaign_resumes(toy, tmp_path):
     seeds = [r['seed'] for r in campaign.load_results(folder)]
     assert sorted(seeds) == list(range(6))                 # every trial once
     assert json.loads((folder / 'summary.json').read_text())[0]['trials'] == 6
+
+
+@pytest.mark.unit
+def test_workers_die_on_the_drivers_terminate_even_though_they_fork_from_it():
+    # Workers fork from the driver after it installed its stop handlers: without resetting
+    # SIGTERM a running trial would only note the driver's terminate() and finish first,
+    # so Ctrl-C would wait for every running trial.
+    previous = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        for sig in previous:
+            signal.signal(sig, lambda signum, frame: None)      # as run_campaign does
+        campaign._ignore_sigint()                                 # the pool's initializer
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+        assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
