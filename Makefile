@@ -28,8 +28,10 @@ $(VENV)/.stamp-install: $(VENV)/.stamp-deps $(SOURCES)
 	rm -rf build *.egg-info
 	touch $@
 
+# The main job: the six-layer peg-in-hole of seed 0 with the improved strategy (the thesis
+# strategy's rectangular searches take minutes of sim time on the thesis' hole placement).
 demo: install
-	$(BIN)/demo
+	$(BIN)/demo --set strategy=improved
 
 test: install
 	$(BIN)/python -m pytest -q test
