@@ -277,7 +277,7 @@ class SupervisorNode(Node):
         self.force_pub.publish(force_msg)
 
     def destroy_node(self) -> None:
-        """A stop during an assembly ends it first: its final result names the cause."""
+        """End a running assembly first at a stop: its final result names the cause."""
         if self.core.running:
             reason = stop_reason()
             self._act(self.core.fail(reason))
