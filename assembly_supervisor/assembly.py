@@ -6,6 +6,7 @@ controller, rcc, strategy, success, outcome, reason, total_time_s (sim time), fi
 the assembly's parameters.
 """
 
+from dataclasses import dataclass
 import math
 
 import numpy as np
@@ -13,13 +14,28 @@ import numpy as np
 from assembly_supervisor.automaton import Automaton, Command, Sense
 
 
+# A force limit that trips backs the robot off this far (up) before it holds.
+BACK_OFF_M = 0.005
+
+
+@dataclass(frozen=True)
+class ForceLimits:
+    """Sensed force and z-moment limits of a run, with how long they may be exceeded."""
+
+    max_force_n: float
+    max_torque_nm: float
+    allowance_s: float
+
+
 class AssemblyRun:
     """Drive an automaton tick by tick and build its result."""
 
     def __init__(self, automaton: Automaton, *, task: str, seed: int, controller: str,
                  strategy: str, rcc: str = 'locked', figures=None,
-                 parameters: dict = None) -> None:
+                 parameters: dict = None, limits: ForceLimits = None) -> None:
         self.automaton = automaton
+        self.limits = limits
+        self.over_since = None            # sim time the limits were first exceeded
         self.meta = {'task': task, 'seed': int(seed), 'controller': controller, 'rcc': rcc,
                      'strategy': strategy}
         if parameters is not None:          # every <task>.* value (bag re-drive uses them)
@@ -50,7 +66,27 @@ class AssemblyRun:
         force = float(np.linalg.norm(sense.wrench[:3]))
         if math.isfinite(force):
             self.peak_force = max(self.peak_force, force)
+        if self.limits is not None and not self.automaton.finished:
+            self._check_limits(sense, force)
         return self.automaton.tick(sense)
+
+    def _check_limits(self, sense: Sense, force: float) -> None:
+        limits = self.limits
+        torque = abs(float(sense.wrench[3]))
+        if not (force > limits.max_force_n or torque > limits.max_torque_nm):
+            self.over_since = None
+            return
+        if self.over_since is None:
+            self.over_since = sense.t
+        if sense.t - self.over_since + 1e-9 < limits.allowance_s:
+            return
+        what = (f'force {force:.0f} N above {limits.max_force_n:g} N'
+                if force > limits.max_force_n
+                else f'z moment {torque:.2f} N m above {limits.max_torque_nm:g} N m')
+        state = self.automaton.state_name
+        self.automaton.fail(f'force limit: {what} for {limits.allowance_s * 1e3:.0f} ms '
+                            f'(in {state}); the robot backed off {BACK_OFF_M * 1e3:.0f} mm')
+        self.automaton.final_pose = np.array(sense.pose, float) + [0.0, 0.0, BACK_OFF_M, 0.0]
 
     def abort(self, reason: str = 'aborted on request') -> None:
         """Stop with outcome 'aborted'."""

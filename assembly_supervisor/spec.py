@@ -15,7 +15,7 @@ from typing import Callable
 from adept_common import registry
 from adept_common.params import param, ParamSet
 from adept_nac.admittance import DEFAULT_ADMITTANCE
-from assembly_supervisor.assembly import AssemblyRun
+from assembly_supervisor.assembly import AssemblyRun, ForceLimits
 
 CONTROLLERS = ('nac', 'nac_original', 'ifc')
 RCC_SETTINGS = ('compliant', 'locked')
@@ -29,6 +29,12 @@ class AssemblyParams(ParamSet):
                             choices=CONTROLLERS)
     rcc: str = param('locked', 'the RCC below the sensor while the assembly runs',
                      choices=RCC_SETTINGS)
+    max_force_n: float = param(300.0, 'force limit: a sensed force above it for longer than '
+                               'limit_allowance_s ends the assembly, the robot backed off',
+                               low=10.0, high=1000.0)
+    max_torque_nm: float = param(10.0, 'the same for the sensed z moment', low=0.1, high=50.0)
+    limit_allowance_s: float = param(0.05, 'how long the limits may be exceeded (impact peaks '
+                                     'of landings last a few ms)', low=0.0, high=1.0)
 
 
 def default_controller_settings(params: 'AssemblyParams') -> dict:
@@ -64,6 +70,8 @@ class AssemblySpec:
         """Return a fresh AssemblyRun of this assembly on a task."""
         return AssemblyRun(self.build(task, params), task=self.name, seed=task.seed,
                            controller=params.controller, rcc=params.rcc,
+                           limits=ForceLimits(params.max_force_n, params.max_torque_nm,
+                                              params.limit_allowance_s),
                            strategy=getattr(params, 'strategy', ''), figures=self.figures,
                            parameters={f.name: getattr(params, f.name) for f in fields(params)})
 

@@ -13,7 +13,7 @@ from adept_sim.gate import CommandGate
 from assembly_records.policy import (assembly_file_name, PolicyError, SimClock, split_path,
                                      SplitPolicy, TopicSelection, unique_base)
 from assembly_records.schedule import PlaybackSchedule
-from assembly_supervisor.assembly import AssemblyRun
+from assembly_supervisor.assembly import AssemblyRun, ForceLimits
 from assembly_supervisor.automaton import Automaton, Behaviour, Command, State, Transition
 from assembly_supervisor.runner import (CommandThrottle, CONFIGURE_TIMEOUT_S,
                                         CONTROLLER_GONE_S, STALL_S, STALL_WINDOW_S,
@@ -372,3 +372,49 @@ def test_core_ends_the_run_when_someone_else_releases_the_part():
     core = running_core()
     core.gripper = False
     assert core.gripper_changed(False).results == [] and core.running
+
+
+def limited_run():
+    automaton = Automaton('tiny', [
+        State('WAIT', Still(), transitions=[Transition('done', lambda ctx: ctx.t_in_state
+                                                       > 100.0, ('END',))]),
+        State('END', outcome='assembled')], 'WAIT', ('assembled', 'failed'))
+    return AssemblyRun(automaton, task='tiny', seed=0, controller='nac', strategy='',
+                       limits=ForceLimits(300.0, 10.0, 0.05))
+
+
+@pytest.mark.parametrize('wrench, what', [((0.0, 0.0, 400.0, 0.0), 'force 400 N above 300 N'),
+                                          ((0.0, 0.0, 20.0, 12.0),
+                                           'z moment 12.00 N m above 10 N m')])
+def test_a_run_ends_when_a_force_limit_holds_longer_than_its_allowance(wrench, what):
+    from assembly_supervisor.automaton import Sense
+    pose = np.array([0.4, 0.3, 0.2, 0.0])
+    run = limited_run()
+    run.start(Sense(0.0, pose, np.zeros(4)))
+    t = 0.0
+    for _ in range(30):                       # a 30 ms impact peak: allowed
+        t += 1e-3
+        run.tick(Sense(t, pose, np.array(wrench)))
+    t += 1e-3
+    run.tick(Sense(t, pose, np.zeros(4)))
+    assert not run.finished
+    for _ in range(60):                       # held 60 ms: the limit trips at 50 ms
+        t += 1e-3
+        command, _ = run.tick(Sense(t, pose, np.array(wrench)))
+    result = run.result()
+    assert result['outcome'] == 'failed' and what in result['reason']
+    assert 'for 50 ms (in WAIT); the robot backed off 5 mm' in result['reason']
+    assert command.pose[2] == pytest.approx(pose[2] + 0.005) and command.enabled
+
+
+def test_every_assembly_has_the_force_limits_as_parameters():
+    from adept_common import registry
+    from assembly_supervisor.spec import load
+    for name in registry.names():
+        spec, _ = load(name)
+        params = spec.create_params()
+        assert (params.max_force_n, params.max_torque_nm, params.limit_allowance_s) \
+            == (300.0, 10.0, 0.05)
+        run = spec.run(registry.fixture(name).make_task(0, registry.fixture(name).params()),
+                       params)
+        assert run.limits == ForceLimits(300.0, 10.0, 0.05)

@@ -115,6 +115,8 @@ class PegParams(AssemblyParams):
                 raise ParamError(f'{f.name} must be {kind}, got {value!r}')
         for f in fields(self):
             value, limit = getattr(self, f.name), None
+            if f.name.startswith('max_'):       # the common limits: their own ranges
+                continue
             if f.name.endswith('_n'):
                 limit, unit = MAX_FORCE_N, 'N'
             elif f.name.endswith('_m_s'):
