@@ -346,7 +346,7 @@ def test_thesis_thresholds_are_the_defaults_and_improved_keeps_release_0_2s():
     thesis, improved = PegParams(), PegParams.create(strategy='improved')
     assert (thesis.pick('found_hole_force_n'), thesis.pick('contact_force_n'),
             thesis.pick('aligned_margin_m'), thesis.pick('drop_detect_m')) \
-        == (1.0, 30.0, 0.0, 0.0)
+        == (4.0, 30.0, 0.0, 0.0)
     assert (improved.pick('found_hole_force_n'), improved.pick('contact_force_n'),
             improved.pick('aligned_margin_m'), improved.pick('drop_detect_m')) \
         == (5.0, 24.0, 0.002, 0.003)
@@ -362,8 +362,8 @@ def test_thesis_thresholds_are_the_defaults_and_improved_keeps_release_0_2s():
 
 @pytest.mark.parametrize('strategy, found', [('thesis', False), ('improved', True)])
 def test_found_hole_needs_the_force_near_zero_under_the_thesis_threshold(strategy, found):
-    # The sensed force dips to 3 N for 30 ms during the search of layer 2 (surface
-    # unevenness): above the thesis' ~0 N, below release 0.2's 5 N.
+    # The sensed force dips to 4.5 N for 30 ms during the search of layer 2 (surface
+    # unevenness): above the thesis' ~0 N (4 N), below release 0.2's 5 N.
     peg = KinematicPeg([(0.0, 0.0), (0.009, 0.009)])
     seen = {}
 
@@ -371,7 +371,7 @@ def test_found_hole_needs_the_force_near_zero_under_the_thesis_threshold(strateg
         if run.state == 'S2/search' and 'dip' not in seen \
                 and run.automaton.memory['search']['s'] > 0.02:
             seen['dip'] = t
-            peg.dropouts.append((t, t + 0.03, 3.0))
+            peg.dropouts.append((t, t + 0.03, 4.5))
     run, records = drive(peg, PegParams.create(strategy=strategy, **FAST),
                          centre=(0.0, 0.0) if strategy == 'improved' else None,
                          on_tick=inject)
@@ -380,6 +380,36 @@ def test_found_hole_needs_the_force_near_zero_under_the_thesis_threshold(strateg
     early = [r for r in records if r.event == 'found hole' and dip <= r.time <= dip + 0.05]
     assert bool(early) == found
     assert (run.result()['figures']['false_events_recovered'] > 0) == found
+
+
+class RimSlidingPeg(KinematicPeg):
+    """A peg that slides into each hole along its rim: it senses `rim_n` while it falls."""
+
+    def __init__(self, holes, *, rim_n: float, **kwargs) -> None:
+        super().__init__(holes, **kwargs)
+        self.rim_n = rim_n
+
+    def step(self, t: float, command: Command) -> Sense:
+        z = self.xyz[2]
+        sense = super().step(t, command)
+        if self.xyz[2] < z - 1e-9 and z < self.tops[0] + 1e-9:    # falling inside the stack
+            sense.wrench[2] = self.rim_n + NOISE_N * self.noise.standard_normal()
+        return sense
+
+
+@pytest.mark.parametrize('found_hole_n, assembled', [(4.0, True), (1.0, False)])
+def test_a_peg_sliding_in_along_the_rim_is_a_found_hole_under_the_thesis_threshold(
+        found_hole_n, assembled):
+    # Measured on the fixture (seed 0, layer 5): 2-3 N sensed all the way down the hole. The
+    # thesis' ~0 N read as 4 N sees that fall; 1 N does not, and the automaton, one layer
+    # behind the peg, never reaches ACCEPT.
+    peg = RimSlidingPeg([(0.0, 0.0), (0.009, 0.009), (0.0, -0.008)], rim_n=2.5)
+    run, records = drive(peg, PegParams.create(found_hole_force_n=found_hole_n, **FAST),
+                         seconds=120.0)
+    assert (run.result()['outcome'] == 'assembled') == assembled
+    found = [r for r in records if r.event == 'found hole']
+    if assembled:
+        assert len(found) == 3 and run.result()['figures']['false_events_recovered'] == 0
 
 
 @pytest.mark.parametrize('strategy, margin', [('thesis', 0.0), ('improved', 0.002)])

@@ -48,8 +48,10 @@ class PegParams(AssemblyParams):
                           'improved: known centre, adapted spiral', choices=STRATEGIES)
     search_force_n: float = 20.0          # press during search initialization and search
     move_force_n: float = 30.0            # press during moves
-    # "found hole": Fz falls to about 0 N (thesis) ...
-    found_hole_force_n: float = param(1.0, '"found hole": Fz below this (N; thesis: ~0 N)')
+    # "found hole": Fz falls to about 0 N (thesis), read as a fifth of the 20 N press: a peg
+    # that slides into a hole along its rim reads 2-3 N all the way down (measured), which a
+    # 1 N threshold misses (the automaton then runs one layer behind the peg) ...
+    found_hole_force_n: float = param(4.0, '"found hole": Fz below this (N; thesis: ~0 N)')
     found_hole_time_s: float = 0.010      # ... for this long (a bounce is shorter)
     press_established_n: float = 15.0     # the search press counts once Fz reached this
     # "found hole" also when Z falls this far below the surface the search started on
