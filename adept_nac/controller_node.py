@@ -24,7 +24,7 @@ from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.messages import (all_finite, arm_values, decode_wrench,
                                        parse_joint_state, stamp_to_ns, yaw_of)
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
-                                   refuse, run_node)
+                                   refuse, run_node, wall_timer)
 from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from adept_common.stamp_sync import StampSync
 from adept_nac.admittance import AdmittanceGains, DEFAULT_ADMITTANCE, ForceOverride
@@ -102,7 +102,7 @@ class ControllerNode(Node):
                                  10)
         self.create_subscription(JointState, '/nac/joint_target', self._on_joint_target, 10)
         self.create_service(SetBool, '/nac/enable', self._on_enable)
-        self.create_timer(1.0, self._publish_diagnostics)
+        wall_timer(self, 1.0, self._publish_diagnostics)
         self._publish_mode()
 
     # --- parameters --------------------------------------------------------------------

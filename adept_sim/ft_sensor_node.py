@@ -18,7 +18,7 @@ from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.messages import parse_joint_state, parse_wrench
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
-                                   refuse, run_node)
+                                   refuse, run_node, wall_timer)
 from adept_common.ros.qos import LOCKSTEP_QOS
 from adept_common.stamp_sync import StampSync
 from adept_sim.ft_processing import (FtConfig, FtConfigError, FtProcessor, rotation_z,
@@ -76,7 +76,7 @@ class FtSensorNode(Node):
         self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS,
                                  raw=True)
         self.create_service(Trigger, '/ft_sensor/tare', self._on_tare)
-        self.create_timer(1.0, self._publish_diagnostics)
+        wall_timer(self, 1.0, self._publish_diagnostics)
         self.rejected = 0
         self.saturation_reported = 0
 

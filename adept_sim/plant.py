@@ -84,6 +84,24 @@ class RccParams:
 
 
 @dataclass(frozen=True)
+class BreakawayParams:
+    """The break-away device above the sensor (thesis ch. 2): its trip loads and tether.
+
+    It disengages when the tangential force through it or the bending moment about it passes
+    its threshold (0 disables that criterion).
+    """
+
+    tangential_force_n: float = 0.0
+    bending_moment_nm: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ('tangential_force_n', 'bending_moment_nm'):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value >= 0.0):
+                raise PlantConfigError(f'breakaway.{name} must be a number >= 0, got {value!r}')
+
+
+@dataclass(frozen=True)
 class SensorParams:
     """Raw gauge model of the JR3: raw = crosstalk @ wrench_sensor + bias."""
 
@@ -101,6 +119,7 @@ class PlantParams:
     command_limit: np.ndarray
     rcc: RccParams
     sensor: SensorParams
+    breakaway: BreakawayParams = BreakawayParams()
 
     def motor_output(self, command: np.ndarray) -> np.ndarray:
         """Actuator efforts produced by commanded efforts: saturation, then the motor curve."""
@@ -144,6 +163,11 @@ def plant_from_dict(data: dict) -> PlantParams:
         rcc = data['rcc']
         rcc_params = RccParams(**{k: (bool(v) if k == 'locked_at_start' else float(v))
                                   for k, v in rcc.items()})
+        breakaway = data.get('breakaway', {})
+        known = {'tangential_force_n', 'bending_moment_nm'}
+        if not isinstance(breakaway, dict) or set(breakaway) - known:
+            raise PlantConfigError("'breakaway' takes tangential_force_n and bending_moment_nm")
+        breakaway = BreakawayParams(**{k: float(v) for k, v in breakaway.items()})
         sensor = data['sensor']
         crosstalk = _vector(sensor, 'crosstalk', 36).reshape(6, 6)
         if abs(np.linalg.det(crosstalk)) < 1e-6:
@@ -155,7 +179,8 @@ def plant_from_dict(data: dict) -> PlantParams:
                            command_limit=_vector(data, 'command_limit', N_ACTUATORS,
                                                  positive=True),
                            rcc=rcc_params,
-                           sensor=SensorParams(crosstalk, _vector(sensor, 'bias', 6)))
+                           sensor=SensorParams(crosstalk, _vector(sensor, 'bias', 6)),
+                           breakaway=breakaway)
     except KeyError as error:
         raise PlantConfigError(f'missing key {error}') from error
     except TypeError as error:

@@ -110,6 +110,13 @@ class SimNode(Node):
             raise ValueError('initial_joint_positions needs 4 values')
         self.urdf = resolve(self.get_parameter('urdf_file').value)
         self.plant = load_plant(resolve(self.get_parameter('plant_file').value))
+        limits = self.plant.breakaway
+        p('breakaway_tangential_force_n', limits.tangential_force_n,
+          describe('the break-away device disengages above this tangential force (N; 0: '
+                   'never); default from plant_file', low=0.0, high=10000.0))
+        p('breakaway_bending_moment_nm', limits.bending_moment_nm,
+          describe('... or above this bending moment about it (N m; 0: never)', low=0.0,
+                   high=1000.0))
         self.world = None
         self.fixture = None
         self.task = self._task_from({})
@@ -128,6 +135,11 @@ class SimNode(Node):
         # an assembly whose part someone else released.
         self.gripper_pub = self.create_publisher(Bool, '/adept_sim/gripper_closed', LATCHED_QOS)
         self._publish_gripper()
+        # The break-away device's state (latched; on every change): JSON {"tripped": bool,
+        # and when tripped "cause", "tangential_force_n", "bending_moment_nm", "time_s"}.
+        self.breakaway_pub = self.create_publisher(String, '/adept_sim/breakaway', LATCHED_QOS)
+        self._breakaway_reported = None
+        self._publish_breakaway()
         self.create_subscription(JointState, '/joint_commands', self._on_command, LOCKSTEP_QOS,
                                  raw=True)
         self.create_service(Trigger, '/adept_sim/reset', self._on_reset)
@@ -159,6 +171,9 @@ class SimNode(Node):
                                 substeps=self.get_parameter('substeps').value,
                                 solver_iterations=self.get_parameter('solver_iterations').value,
                                 gui=self.get_parameter('gui').value)
+        self.world.set_breakaway_limits(
+            self.get_parameter('breakaway_tangential_force_n').value,
+            self.get_parameter('breakaway_bending_moment_nm').value)
         self.world.reset(self.initial_q)
         self._add_plate()
         if hasattr(self, 'gripper_pub'):
@@ -231,6 +246,10 @@ class SimNode(Node):
                 self.clock_period = value
             elif name == 'markers_period_steps':
                 self.markers_period = value
+        if {'breakaway_tangential_force_n', 'breakaway_bending_moment_nm'} & set(overrides):
+            self.world.set_breakaway_limits(*(overrides.get(name, self.get_parameter(name).value)
+                                              for name in ('breakaway_tangential_force_n',
+                                                           'breakaway_bending_moment_nm')))
         return accept()
 
     # --- commands ----------------------------------------------------------------------
@@ -285,7 +304,22 @@ class SimNode(Node):
             self.get_logger().error(f'no command for {self.gate.held_steps} steps: safe stop '
                                     '(zero effort, joints braked)')
         self.world.step(command)
+        if self.world.breakaway_tripped is not self._breakaway_reported:
+            self._publish_breakaway()
         self._publish_state()
+
+    def _publish_breakaway(self) -> None:
+        world = getattr(self, 'world', None)
+        if world is None or not hasattr(self, 'breakaway_pub'):
+            return
+        tripped = world.breakaway_tripped
+        self._breakaway_reported = tripped
+        if tripped is not None:
+            self.get_logger().error(f"break-away device tripped at {tripped['time_s']} s: "
+                                    f"{tripped['cause']}; the end-effector dangles on its "
+                                    'tether (/adept_sim/reset re-attaches it)')
+        self.breakaway_pub.publish(String(data=json.dumps(
+            {'tripped': tripped is not None, **(tripped or {})})))
 
     def _publish_state(self) -> None:
         stamp = self.world.step_count * self.dt_ns
@@ -374,6 +408,7 @@ class SimNode(Node):
         self._build_fixture()
         self.gate.reset()
         self._publish_gripper()
+        self._publish_breakaway()
         response.success = True
         response.message = 'world reset to the initial joint positions, sim time 0' + (
             f', fixture {self.task.name} seed {self.task.seed} rebuilt' if self.task else '')
@@ -422,6 +457,9 @@ class SimNode(Node):
         if clocks > 1:
             level, message = DiagnosticStatus.ERROR, (f'another simulator in this domain '
                                                       f'({clocks} /clock publishers)')
+        elif self.world.breakaway_tripped is not None:
+            level, message = DiagnosticStatus.ERROR, (
+                f"break-away tripped: {self.world.breakaway_tripped['cause']}")
         elif gate.safe_stop:
             level, message = DiagnosticStatus.ERROR, 'safe stop: no valid commands'
         elif not gate.controller_seen:
@@ -444,6 +482,12 @@ class SimNode(Node):
                                 'safe_stop': gate.safe_stop,
                                 'rcc_locked': self.world.rcc_locked,
                                 'part_grasped': self.world.grasped,
+                                'breakaway_tripped': self.world.breakaway_tripped is not None,
+                                'breakaway_trips': self.world.breakaway_trips,
+                                'breakaway_peak_tangential_n':
+                                    f'{self.world.breakaway_peak[0]:.1f}',
+                                'breakaway_peak_bending_nm':
+                                    f'{self.world.breakaway_peak[1]:.2f}',
                                 'task': self.task.name if self.task else '',
                                 'seed': self.task.seed if self.task else ''}))
 

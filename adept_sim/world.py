@@ -17,11 +17,25 @@ import pybullet as pb
 
 from adept_common.robot import HOME_Q, JOINT_NAMES, parse_transmission
 from adept_sim.parts import Box, Part, PEG, urdf_with_part
-from adept_sim.plant import PlantParams
+from adept_sim.plant import BreakawayParams, PlantConfigError, PlantParams
 
 GRAVITY_M_S2 = 9.81
 RCC_JOINTS = ('rcc_x', 'rcc_y', 'rcc_tilt_x', 'rcc_tilt_y')
 SENSOR_JOINT = 'jr3_sensor_joint'
+# The break-away device (thesis ch. 2): the lower end-effector (JR3, RCC, gripper, part)
+# disengages below the `breakaway` link, at the joint that mounts the JR3, this far above
+# the sensor's measuring plane.
+BREAKAWAY_LINK = 'breakaway'
+LOWER_STACK_JOINT = 'jr3_mount_joint'
+SENSOR_BELOW_BREAKAWAY_M = 0.03
+# The disengaged lower stack as one free body, frame at its top (the disengagement plane):
+# the JR3 and RCC body, the gripper, then the part (its part frame this far down).
+STACK_RADIUS_M, STACK_LENGTH_M = 0.045, 0.08
+GRIPPER_HALF_M, GRIPPER_CENTRE_M = (0.045, 0.03, 0.025), -0.105
+PART_FRAME_BELOW_M = 0.13
+STACK_COM_M = 0.11                 # its centre of mass below its top (the tether's point)
+GHOST_MASS_KG = 1e-4
+TETHER_MAX_FORCE_N = 1.0e4
 # Holding forces of the brake and of the RCC lock: far above any effort the arm produces.
 BRAKE_EFFORT = (500.0, 500.0, 5000.0, 50.0)
 RCC_LOCK_EFFORT = 5000.0
@@ -105,6 +119,13 @@ class AdeptWorld:
                           for i in self._links_below(self.arm[2]))
         # The counterbalance makes the J3 gravity load the plant's value (thesis: 51 N).
         self.counterbalance_n = moving_mass * GRAVITY_M_S2 - plant.gravity_load_j3_n
+        self.breakaway_link = self.link_index[BREAKAWAY_LINK]
+        self._lower_stack = self._links_below(self.joint_index[LOWER_STACK_JOINT])
+        self.breakaway_limits = plant.breakaway
+        self.breakaway_tripped = None     # None, or the load that tripped it (a dict)
+        self.breakaway_peak = np.zeros(2)  # largest tangential force (N), bending moment (N m)
+        self.breakaway_trips = 0
+        self._breakaway = None            # (free body, tether constraint, saved link masses)
         self.step_count = 0
         self.braked = False
         self.rcc_locked = plant.rcc.locked_at_start
@@ -162,6 +183,7 @@ class AdeptWorld:
                            physicsClientId=c)
         for index in self.rcc:
             pb.resetJointState(self.robot, index, 0.0, 0.0, physicsClientId=c)
+        self._reattach()
         if not self.grasped:
             self._grasp_part_link()
         self.step_count = 0
@@ -235,6 +257,115 @@ class AdeptWorld:
         for _ in range(self.substeps):
             self._substep(command)
         self.step_count += 1
+        if self.breakaway_tripped is None:
+            self._check_breakaway()
+
+    # --- break-away device -------------------------------------------------------------
+    def breakaway_load(self) -> np.ndarray:
+        """Return (tangential force N, bending moment N m) through the break-away device.
+
+        From the true sensor wrench moved up SENSOR_BELOW_BREAKAWAY_M (the JR3's own mass
+        between them only adds to the axial force).
+        """
+        fx, fy, _, mx, my, _ = self.sensor_wrench()
+        d = SENSOR_BELOW_BREAKAWAY_M
+        return np.array([math.hypot(fx, fy), math.hypot(mx + d * fy, my - d * fx)])
+
+    def set_breakaway_limits(self, tangential_force_n: float, bending_moment_nm: float) -> None:
+        """Set the trip loads (the device's screws; 0 disables a criterion)."""
+        try:
+            self.breakaway_limits = BreakawayParams(float(tangential_force_n),
+                                                    float(bending_moment_nm))
+        except PlantConfigError as error:
+            raise WorldError(str(error)) from None
+
+    def _check_breakaway(self) -> None:
+        limits = self.breakaway_limits
+        if not (limits.tangential_force_n or limits.bending_moment_nm):
+            return
+        load = self.breakaway_load()
+        self.breakaway_peak = np.maximum(self.breakaway_peak, load)
+        over = [(name, value, limit) for name, value, limit in (
+            ('tangential force', load[0], limits.tangential_force_n),
+            ('bending moment', load[1], limits.bending_moment_nm)) if limit and value > limit]
+        if over:
+            name, value, limit = over[0]
+            unit = 'N' if name == 'tangential force' else 'N m'
+            self._trip({'cause': f'{name} {value:.1f} {unit} above {limit:g} {unit}',
+                        'tangential_force_n': round(float(load[0]), 2),
+                        'bending_moment_nm': round(float(load[1]), 3),
+                        'time_s': round(self.time_s, 3)})
+
+    def _trip(self, detail: dict) -> None:
+        """Disengage the lower stack: it becomes a free body dangling on its tether."""
+        c, robot = self.client, self.robot
+        top = self._lower_stack[0]
+        state = pb.getLinkState(robot, top, computeLinkVelocity=1, computeForwardKinematics=1,
+                                physicsClientId=c)
+        masses = {i: pb.getDynamicsInfo(robot, i, physicsClientId=c)[0]
+                  for i in self._lower_stack}
+        shapes = [(pb.GEOM_CYLINDER, [0.0] * 3, STACK_RADIUS_M, STACK_LENGTH_M,
+                   [0.0, 0.0, -STACK_LENGTH_M / 2], [0.0, 0.0, 0.0, 1.0]),
+                  (pb.GEOM_BOX, list(GRIPPER_HALF_M), 0.0, 0.0, [0.0, 0.0, GRIPPER_CENTRE_M],
+                   [0.0, 0.0, 0.0, 1.0])]
+        if self.grasped:
+            for shape in self.part.shapes:
+                box = isinstance(shape, Box)
+                position = [shape.position[0], shape.position[1],
+                            shape.position[2] - PART_FRAME_BELOW_M]
+                shapes.append((pb.GEOM_BOX if box else pb.GEOM_CYLINDER,
+                               list(shape.half_extents) if box else [0.0] * 3,
+                               0.0 if box else shape.radius, 0.0 if box else shape.length,
+                               position, list(pb.getQuaternionFromEuler(
+                                   (0.0, 0.0, shape.yaw if box else 0.0)))))
+        kinds, halves, radii, lengths, positions, orientations = (list(v) for v in zip(*shapes))
+        arrays = dict(shapeTypes=kinds, halfExtents=halves, radii=radii, lengths=lengths,
+                      physicsClientId=c)
+        collision = pb.createCollisionShapeArray(collisionFramePositions=positions,
+                                                 collisionFrameOrientations=orientations,
+                                                 **arrays)
+        visual = pb.createVisualShapeArray(visualFramePositions=positions,
+                                           visualFrameOrientations=orientations, **arrays)
+        mass = sum(m for m in masses.values() if m > GHOST_MASS_KG)
+        body = pb.createMultiBody(mass, collision, visual, basePosition=state[4],
+                                  baseOrientation=state[5],
+                                  baseInertialFramePosition=[0.0, 0.0, -STACK_COM_M],
+                                  physicsClientId=c)
+        pb.resetBaseVelocity(body, state[6], state[7], physicsClientId=c)
+        for link in range(-1, self.breakaway_link + 1):
+            pb.setCollisionFilterPair(robot, body, link, -1, 0, physicsClientId=c)
+        for i in self._lower_stack:
+            pb.changeDynamics(robot, i, mass=GHOST_MASS_KG, physicsClientId=c)
+            pb.setCollisionFilterGroupMask(robot, i, 0, 0, physicsClientId=c)
+        # Constraint frames are relative to the links' centres of mass.
+        parent_com = pb.getDynamicsInfo(robot, self.breakaway_link, physicsClientId=c)[3]
+        plane = np.array([0.0, 0.0, -SENSOR_BELOW_BREAKAWAY_M]) - np.array(parent_com)
+        tether = pb.createConstraint(robot, self.breakaway_link, body, -1,
+                                     pb.JOINT_POINT2POINT, [0.0, 0.0, 0.0], plane.tolist(),
+                                     [0.0, 0.0, STACK_COM_M], physicsClientId=c)
+        pb.changeConstraint(tether, maxForce=TETHER_MAX_FORCE_N, physicsClientId=c)
+        self._breakaway = (body, tether, masses)
+        self.breakaway_tripped = detail
+        self.breakaway_trips += 1
+
+    def _reattach(self) -> None:
+        """Put a disengaged lower stack back (part of reset)."""
+        if self._breakaway is None:
+            return
+        c = self.client
+        body, tether, masses = self._breakaway
+        pb.removeConstraint(tether, physicsClientId=c)
+        pb.removeBody(body, physicsClientId=c)
+        for i, mass in masses.items():
+            if i == self.part_link:
+                continue                   # the grasp below restores it
+            pb.changeDynamics(self.robot, i, mass=mass, physicsClientId=c)
+            pb.setCollisionFilterGroupMask(self.robot, i, 1, -1, physicsClientId=c)
+        self._breakaway = None
+        self.breakaway_tripped = None
+        self.breakaway_peak = np.zeros(2)
+        if self.grasped:
+            self._grasp_part_link()
 
     def _substep(self, command: np.ndarray) -> None:
         c = self.client
@@ -309,8 +440,14 @@ class AdeptWorld:
                                      physicsClientId=c)
 
     # --- gripper -----------------------------------------------------------------------
+    def _check_engaged(self) -> None:
+        if self.breakaway_tripped is not None:
+            raise WorldError('the end-effector is disengaged (the break-away device tripped); '
+                             'a reset re-attaches it')
+
     def release_part(self) -> None:
         """Open the gripper: the part becomes a free body where it was."""
+        self._check_engaged()
         if not self.grasped:
             raise WorldError('the gripper holds no part')
         c = self.client
@@ -347,6 +484,7 @@ class AdeptWorld:
 
     def grasp_part(self) -> None:
         """Close the gripper on the free part; it must sit in the gripper's part frame."""
+        self._check_engaged()
         if self.grasped:
             raise WorldError('the gripper already holds the part')
         position, orientation = self.link_pose('part')

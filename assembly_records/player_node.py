@@ -26,7 +26,7 @@ from rosgraph_msgs.msg import Clock
 from std_srvs.srv import Trigger
 
 from adept_common.ros.node import (describe, diagnostic_status, init_quietly,
-                                   publish_diagnostics)
+                                   publish_diagnostics, wall_timer)
 from adept_common.timebase import NANOSECONDS as NS
 from assembly_records.bag import (bag_info, BagError, message_class, parse_qos_metadata,
                                   read_messages)
@@ -127,7 +127,7 @@ class PlayerNode(Node):
         for name, callback in (('pause', self._on_pause), ('resume', self._on_resume),
                                ('play_next', self._on_play_next)):
             self.create_service(Trigger, f'~/{name}', callback)
-        self.create_timer(1.0, self._publish_diagnostics)
+        wall_timer(self, 1.0, self._publish_diagnostics)
         self.published = 0
         self.published_by_topic = {topic: 0 for topic in self.topics}
         self.lateness_ms = []

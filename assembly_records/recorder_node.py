@@ -24,7 +24,7 @@ from std_srvs.srv import Trigger
 
 from adept_common.ros.messages import stamp_to_ns
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
-                                   refuse, run_node)
+                                   refuse, run_node, wall_timer)
 from assembly_records.bag import (BagError, BagWriter, leading_stamp_ns, message_class,
                                   stamp_first)
 from assembly_records.policy import (assembly_file_name, PolicyError, SimClock, split_path,
@@ -102,8 +102,8 @@ class RecorderNode(Node):
         for name, callback in (('start', self._on_start), ('stop', self._on_stop),
                                ('pause', self._on_pause), ('resume', self._on_resume)):
             self.create_service(Trigger, f'~/{name}', callback)
-        self.create_timer(self.get_parameter('discovery_period_s').value, self._discover)
-        self.create_timer(1.0, self._publish_diagnostics)
+        wall_timer(self, self.get_parameter('discovery_period_s').value, self._discover)
+        wall_timer(self, 1.0, self._publish_diagnostics)
         if self.get_parameter('autostart').value and not self.per_assembly:
             self._open(self.get_parameter('name').value)
         self._discover()

@@ -117,6 +117,9 @@ def run_offline(task: str, seed: int, values: dict = None, *, noise: bool = True
                 core.fail(f'offline run stopped at {max_time_s:g} s')
                 break
             loop.world.step(loop.cycle.step(stamp, q, qd, f_env).command)
+            if loop.world.breakaway_tripped is not None and not core.breakaway:
+                _apply(core.breakaway_changed(loop.world.breakaway_tripped['cause']), loop,
+                       core)
             step += 1
         result = core.run.result()
         result['wall_time_s'] = round(time.perf_counter() - wall0, 2)

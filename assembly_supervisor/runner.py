@@ -10,6 +10,7 @@ extrapolates. The assembly_supervisor node and the offline rig run this same obj
 """
 
 from dataclasses import dataclass, field
+import math
 from typing import Optional
 
 import numpy as np
@@ -32,9 +33,15 @@ STALL_S = 5.0
 # lockstep timeout): it fails on wall time, not on its sim-time timeouts.
 STALL_WINDOW_S = 10.0
 MIN_SIM_RATE = 0.01
+# The sensed streams and who publishes them: a running assembly whose one stream stops for
+# STALL_S while the other goes on names the silent node.
+STREAMS = {'joints': '/joint_states (adept_sim)', 'wrench': '/ft_sensor/wrench (ft_sensor)'}
 # nac_controller missing from the graph this long (wall) fails a running assembly (discovery
 # can miss a node for a moment).
 CONTROLLER_GONE_S = 2.0
+# nac_controller reports on /diagnostics every wall second: silent this long, it is gone
+# (discovery keeps a SIGKILLed node listed for its lease, ~20 s).
+CONTROLLER_SILENT_S = 3.0
 # The controller and the RCC must be configured within this (wall time) of a start.
 CONFIGURE_TIMEOUT_S = 10.0
 IDLE, CONFIGURING, RUNNING, FINISHED = 'IDLE', 'CONFIGURING', 'RUNNING', 'FINISHED'
@@ -105,6 +112,8 @@ class SupervisorCore:
         self.sensor_tared = False
         self.last_sense = None
         self.last_sense_wall = None
+        self.last_arrival = {}           # stream (STREAMS) -> wall time of its last message
+        self.breakaway = ''              # why adept_sim's break-away device tripped ('': not)
         self.run = None                  # the AssemblyRun (current or last)
         self.pending = None              # (AssemblyRun, params) while configuring
         self.rcc_configured = False
@@ -139,6 +148,9 @@ class SupervisorCore:
                     f'{name} and call /adept_sim/reset)')
         if self.last_sense_wall is None or now_wall - self.last_sense_wall > FRESH_DATA_S:
             return 'no joint states and wrench of the same step lately (is the graph up?)'
+        if self.breakaway:
+            return (f'the break-away device has tripped ({self.breakaway}): call '
+                    '/adept_sim/reset to re-attach the end-effector')
         if not self.sensor_tared:
             return 'the force sensor is not tared yet'
         if self.controller_mode is None:
@@ -295,24 +307,43 @@ class SupervisorCore:
                              f'the supervisor during the assembly (in {state})')
         return Actions()
 
+    def breakaway_changed(self, cause: str) -> Actions:
+        """adept_sim reports its break-away device ('' engaged, else why it tripped)."""
+        self.breakaway = cause
+        if cause and self.running:
+            return self.fail(f'the break-away device tripped ({cause}) in {self.state_name}: '
+                             'the end-effector disengaged')
+        return Actions()
+
+    def arrived(self, stream: str, now_wall: float) -> None:
+        """Note a message of a sensed stream ('joints' or 'wrench'), valid or not."""
+        self.last_arrival[stream] = now_wall
+
     def watchdog(self, now_wall: float) -> Actions:
         """Fail a running assembly whose graph stopped or stalled (wall time).
 
-        Sensed data stopped for STALL_S; nac_controller gone from the graph; or sim time
-        advancing at less than MIN_SIM_RATE of the wall time over STALL_WINDOW_S.
+        Sensed data stopped for STALL_S (naming the silent stream when the other goes on);
+        nac_controller gone from the graph; or sim time advancing at less than MIN_SIM_RATE
+        of the wall time over STALL_WINDOW_S.
         """
         if not self.running:
             self.progress = None
             return Actions()
         if self.phase == RUNNING and self.last_sense_wall is not None \
                 and now_wall - self.last_sense_wall > STALL_S:
+            silent = [STREAMS[name] for name in STREAMS
+                      if now_wall - self.last_arrival.get(name, -math.inf) > STALL_S]
+            if len(silent) == 1:
+                return self.fail(f'no {silent[0]} for {STALL_S:g} s while the other sensed '
+                                 'stream goes on (that node stopped?)')
             return self.fail(f'no sensed data for {STALL_S:g} s (the graph stopped)')
         if self.controller_alive:
             self.controller_missing_since = None
         elif self.controller_missing_since is None:
             self.controller_missing_since = now_wall
         elif now_wall - self.controller_missing_since >= CONTROLLER_GONE_S:
-            return self.fail('nac_controller left the ROS graph during the assembly')
+            return self.fail('nac_controller stopped during the assembly (gone from the ROS '
+                             'graph, or silent on /diagnostics)')
         sim_now = self.last_sense.t if self.last_sense is not None else 0.0
         if self.progress is None:
             self.progress = (now_wall, sim_now)

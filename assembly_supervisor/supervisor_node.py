@@ -34,12 +34,12 @@ from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.messages import decode_wrench, parse_joint_state, set_header, set_yaw
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
-                                   refuse, run_node, STOP_REASON_ENV)
+                                   refuse, run_node, STOP_REASON_ENV, wall_timer)
 from adept_common.ros.params import declare_param_set, param_set_values
 from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from adept_common.stamp_sync import StampSync
 from adept_common.timebase import seconds_to_ns
-from assembly_supervisor.runner import SupervisorCore
+from assembly_supervisor.runner import CONTROLLER_SILENT_S, SupervisorCore
 from assembly_supervisor.spec import task_from_json
 
 CONTROLLER_NODE = 'nac_controller'
@@ -88,6 +88,10 @@ class SupervisorNode(Node):
                                  LOCKSTEP_QOS, raw=True)
         self.create_subscription(String, '/scene/task', self._on_task, LATCHED_QOS)
         self.create_subscription(String, '/nac/mode', self._on_mode, LATCHED_QOS)
+        self.controller_heartbeat = None
+        self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)
+        self.create_subscription(String, '/adept_sim/breakaway', self._on_breakaway,
+                                 LATCHED_QOS)
         self.create_subscription(Bool, '/adept_sim/gripper_closed', self._on_gripper_state,
                                  LATCHED_QOS)
         for name in self.assemblies:
@@ -95,9 +99,9 @@ class SupervisorNode(Node):
                                 lambda request, response, name=name:
                                 self._on_start(name, request, response))
         self.create_service(Trigger, '/assembly/abort', self._on_abort)
-        self.create_timer(self.get_parameter('diagnostics_period_s').value,
-                          self._publish_diagnostics)
-        self.create_timer(0.5, self._watchdog)
+        wall_timer(self, self.get_parameter('diagnostics_period_s').value,
+                   self._publish_diagnostics)
+        wall_timer(self, 0.5, self._watchdog)
         self.state_pub.publish(String(data=self.core.state_name))
 
     # --- parameters --------------------------------------------------------------------
@@ -129,11 +133,13 @@ class SupervisorNode(Node):
         self.core.controller_mode = msg.data
 
     def _on_joints(self, data: bytes) -> None:
+        self.core.arrived('joints', time.monotonic())
         parsed = parse_joint_state(self.joint_layout, data, ('position',))
         if parsed is not None:
             self.sync.put('joints', parsed[0], parsed[1]['position'])
 
     def _on_wrench(self, data: bytes) -> None:
+        self.core.arrived('wrench', time.monotonic())
         decoded = decode_wrench(self.wrench_layouts, data)
         if decoded is None:
             return
@@ -144,7 +150,7 @@ class SupervisorNode(Node):
 
     # --- services ----------------------------------------------------------------------
     def _on_start(self, name: str, request, response):
-        self.core.controller_alive = CONTROLLER_NODE in self.get_node_names()
+        self.core.controller_alive = self._controller_alive()
         reason = self.core.not_ready(name, time.monotonic())
         params = None
         if not reason:
@@ -287,11 +293,31 @@ class SupervisorNode(Node):
             time.sleep(FINAL_RESULT_GRACE_S)
         super().destroy_node()
 
+    def _on_breakaway(self, msg: String) -> None:
+        try:
+            state = json.loads(msg.data)
+            cause = str(state.get('cause') or 'cause not given') if state['tripped'] else ''
+        except (ValueError, KeyError, TypeError, AttributeError):
+            self.get_logger().error(f'/adept_sim/breakaway: not a break-away state: '
+                                    f'{msg.data[:80]!r}')
+            return
+        self._act(self.core.breakaway_changed(cause))
+
     def _on_gripper_state(self, msg) -> None:
         self._act(self.core.gripper_changed(bool(msg.data)))
 
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        if any(status.name == f'/{CONTROLLER_NODE}' for status in msg.status):
+            self.controller_heartbeat = time.monotonic()
+
+    def _controller_alive(self) -> bool:
+        """In the ROS graph, and (once heard) reporting on /diagnostics."""
+        beat = self.controller_heartbeat
+        return CONTROLLER_NODE in self.get_node_names() \
+            and (beat is None or time.monotonic() - beat < CONTROLLER_SILENT_S)
+
     def _watchdog(self) -> None:
-        self.core.controller_alive = CONTROLLER_NODE in self.get_node_names()
+        self.core.controller_alive = self._controller_alive()
         self._act(self.core.watchdog(time.monotonic()))
 
     def _publish_diagnostics(self) -> None:

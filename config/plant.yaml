@@ -33,6 +33,13 @@ rcc:
   tilt_stiffness_nm_per_rad: 60.0
   tilt_damping_nm_s_per_rad: 0.3
   locked_at_start: true
+# The break-away device between the tool changer and the JR3 (thesis ch. 2): a tangential
+# force or a bending moment through it above these disengages the lower end-effector, which
+# then dangles on its tether. Above the largest loads of the seeded assemblies (measured:
+# 151 N and 35 N m, the clutch under ifc), far below what would damage the stack.
+breakaway:
+  tangential_force_n: 250.0
+  bending_moment_nm: 60.0
 # The raw gauge output of the sensor: raw = crosstalk @ wrench_sensor + bias. The ft_sensor
 # node's decoupling matrix undoes the crosstalk (the vendor matrix of thesis ch. 2).
 sensor:

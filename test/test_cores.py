@@ -237,6 +237,19 @@ def test_core_fails_a_start_it_cannot_configure_and_a_run_whose_data_stop():
     assert stalled[-1]['outcome'] == 'failed' and 'no sensed data' in stalled[-1]['reason']
 
 
+def test_core_names_the_sensed_stream_that_stopped():
+    # ft_sensor dead in lockstep: adept_sim still offers its steps (joint states arrive),
+    # no wrench does, so no synchronised step reaches the core.
+    core = running_core()
+    core.arrived('wrench', 100.0)
+    for k in range(1, 12):
+        core.arrived('joints', 100.0 + 0.5 * k)
+    assert core.watchdog(100.0 + STALL_S - 0.1).results == []
+    ended = core.watchdog(100.0 + STALL_S + 0.5).results
+    assert ended[-1]['outcome'] == 'failed'
+    assert ended[-1]['reason'].startswith('no /ft_sensor/wrench (ft_sensor) for 5 s')
+
+
 def running_core(seconds=100.0):
     core = ready_core()
     core.request_start(tiny_run(seconds=seconds), AssemblyParams.create(), 100.0)
@@ -257,7 +270,7 @@ def test_core_refuses_starts_and_fails_runs_without_a_live_controller():
     core.step(2 * MS, np.zeros(4), np.zeros(4), 101.0)
     assert core.watchdog(100.5 + CONTROLLER_GONE_S / 2).results == []
     ended = core.watchdog(100.5 + CONTROLLER_GONE_S).results
-    assert ended[-1]['outcome'] == 'failed' and 'nac_controller left' in ended[-1]['reason']
+    assert ended[-1]['outcome'] == 'failed' and 'nac_controller stopped' in ended[-1]['reason']
     core = running_core()
     core.controller_alive = False
     core.watchdog(100.5)
@@ -418,3 +431,15 @@ def test_every_assembly_has_the_force_limits_as_parameters():
         run = spec.run(registry.fixture(name).make_task(0, registry.fixture(name).params()),
                        params)
         assert run.limits == ForceLimits(300.0, 10.0, 0.05)
+
+
+def test_core_ends_a_run_when_the_breakaway_trips_and_refuses_starts_until_the_reset():
+    core = running_core()
+    ended = core.breakaway_changed('tangential force 260.1 N above 250 N').results
+    assert ended[-1]['outcome'] == 'failed'
+    assert ended[-1]['reason'].startswith('the break-away device tripped (tangential force '
+                                          '260.1 N above 250 N)')
+    assert 'break-away device has tripped' in core.not_ready('tiny', 101.0)
+    core.breakaway_changed('')                       # /adept_sim/reset re-attached it
+    core.step(3 * MS, np.zeros(4), np.zeros(4), 101.0)
+    assert core.not_ready('tiny', 101.0) == ''

@@ -62,6 +62,16 @@ def diagnostic_status(node: Node, *, level: bytes, message: str,
                                     for k, v in values.items()])
 
 
+def wall_timer(node: Node, period_s: float, callback: Callable[[], None]):
+    """Create a timer on the steady (wall) clock, whatever the node's use_sim_time.
+
+    Health reports and watchdogs must keep their pace when sim time crawls or stops (a dead
+    node in lockstep): a timer on sim time would fall silent exactly then.
+    """
+    from rclpy.clock import Clock, ClockType
+    return node.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+
 def publish_diagnostics(node: Node, publisher, status: DiagnosticStatus) -> None:
     """Publish one status on /diagnostics, stamped with the node's clock."""
     array = DiagnosticArray()
