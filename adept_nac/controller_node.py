@@ -259,6 +259,8 @@ class ControllerNode(Node):
                 'saturated_cycles': c.saturated_cycles,
                 'distance_clamps': c.distance_clamps, 'wrench_clamps': c.wrench_clamps,
                 'attractor_clamps': c.attractor_clamps, 'force_clamps': c.force_clamps,
+                'velocity_clamps': c.velocity_clamps, 'sensed_clamps': c.sensed_clamps,
+                'nonfinite_commands': c.nonfinite_commands,
                 'safe_hold': c.safe_hold, 'stale_sensor_cycles': c.stale_cycles,
                 'force_override': ' '.join('x y z yaw'.split()[i] for i in
                                            np.flatnonzero(c.track.override.selection)),

@@ -21,6 +21,11 @@ from adept_nac.control import actuator_command, IdentifiedParams, JointPd, PdGai
 MODES = ('pd',) + ADMITTANCE_MODES
 # No wrench for 20 ms of sim time (realtime mode): the sensor is stale, safe hold.
 STALE_WRENCH_NS = 20_000_000
+# Finite but absurd inputs are clamped (and counted): an attractor velocity beyond these
+# (m/s, m/s, m/s, rad/s: several times the robot's own top speeds), a sensed wrench beyond
+# these (N, N, N, N m: far past the JR3's range; only a foreign publisher sends more).
+MAX_ATTRACTOR_VELOCITY = np.array([2.0, 2.0, 1.0, 10.0])
+MAX_SENSED_WRENCH = np.array([2000.0, 2000.0, 2000.0, 200.0])
 
 
 @dataclass
@@ -65,6 +70,9 @@ class ControllerCycle:
         self.wrench_clamps = 0
         self.attractor_clamps = 0        # attractors moved onto the workspace
         self.force_clamps = 0            # force commands beyond the wrench limits
+        self.velocity_clamps = 0         # attractor velocities beyond MAX_ATTRACTOR_VELOCITY
+        self.sensed_clamps = 0           # sensed wrenches beyond MAX_SENSED_WRENCH
+        self.nonfinite_commands = 0      # cycles whose command was not finite (zeroed)
         self.saturated_cycles = 0
         self.stale_cycles = 0
 
@@ -110,8 +118,12 @@ class ControllerCycle:
         return None
 
     def push_velocity(self, stamp_ns: int, velocity) -> None:
-        """Queue an attractor velocity (x, y, z, yaw rate)."""
-        self.track.push(stamp_ns, 'velocity', np.asarray(velocity, float), now_ns=self.now_ns)
+        """Queue an attractor velocity (x, y, z, yaw rate), clamped to a sane speed."""
+        velocity = np.asarray(velocity, float)
+        if np.any(np.abs(velocity) > MAX_ATTRACTOR_VELOCITY):
+            self.velocity_clamps += 1
+            velocity = np.clip(velocity, -MAX_ATTRACTOR_VELOCITY, MAX_ATTRACTOR_VELOCITY)
+        self.track.push(stamp_ns, 'velocity', velocity, now_ns=self.now_ns)
 
     def push_force(self, stamp_ns: int, override: ForceOverride) -> None:
         """Queue a per-axis force override (clamped to the admittance's wrench limits)."""
@@ -166,6 +178,10 @@ class ControllerCycle:
                 self.pd.set_target(joint_target)
             self.pending_targets = [t for t in self.pending_targets if t[0] > stamp_ns]
         self.attractor, attractor_velocity, override = self.track.at(stamp_ns)
+        f_env = np.asarray(f_env, float)
+        if np.any(np.abs(f_env) > MAX_SENSED_WRENCH):
+            self.sensed_clamps += 1
+            f_env = np.clip(f_env, -MAX_SENSED_WRENCH, MAX_SENSED_WRENCH)
         self.cycles += 1
         if not self.enabled:
             return CycleOutput(np.zeros(4), np.asarray(q, float), events=events)
@@ -192,6 +208,12 @@ class ControllerCycle:
             f_vir = info.f_vir
         command = actuator_command(tau_joint, self.model.coupling, self.ident,
                                    friction_ff=friction_ff)
+        if not np.all(np.isfinite(command)):
+            # The last line of defence: no input above should get here, none may pass.
+            self.nonfinite_commands += 1
+            events.append('non-finite command zeroed (model restarted at the robot)')
+            self.admittance.reset(q)
+            command = np.zeros(4)
         if np.any(np.abs(command) >= self.ident.command_limit):
             self.saturated_cycles += 1
         return CycleOutput(command, state, f_vir, events)

@@ -141,7 +141,8 @@ def run_single_process(files: list, record: bool = False) -> int:
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
 
-    from adept_common.ros.node import init_quietly, startup_error, STARTUP_ERRORS
+    from adept_common.ros.node import (guard_clock, init_quietly, startup_error,
+                                       STARTUP_ERRORS)
 
     try:
         stop_request = init_quietly(ros_args('adept_sim', files)[:-2])
@@ -166,6 +167,7 @@ def run_single_process(files: list, record: bool = False) -> int:
                 startup_error(factory.__name__, error)
         executor = EventsExecutor()
         for node in nodes:
+            guard_clock(node)
             executor.add_node(node)
         nodes[0].spin(executor, stop_request.running)
     finally:

@@ -53,6 +53,7 @@ class GraphClient(Node):
         self.joint_state = None
         self.stamp_ns = None
         self.diagnostics = {}
+        self.diagnostic_times = {}       # status name -> wall time of its last report
         self.executor_ = EventsExecutor()
         self.executor_.add_node(self)
 
@@ -72,23 +73,33 @@ class GraphClient(Node):
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
+            self.diagnostic_times[status.name] = time.monotonic()
             self.diagnostics[status.name] = {kv.key: kv.value for kv in status.values}
             self.diagnostics[status.name]['_message'] = status.message
 
+    def _json(self, topic: str, text: str):
+        try:
+            return json.loads(text)
+        except ValueError:
+            self.get_logger().warning(f'{topic}: not JSON: {text[:60]!r}')
+            return None
+
     def _on_result(self, msg: String) -> None:
-        self.result = json.loads(msg.data)
+        self.result = self._json('/assembly/result', msg.data)
 
     def _on_state(self, msg: String) -> None:
         self.assembly_state = msg.data
 
     def _on_event(self, msg: String) -> None:
-        self.events.append(json.loads(msg.data))
+        event = self._json('/assembly/events', msg.data)
+        if event is not None:
+            self.events.append(event)
 
     def _on_mode(self, msg: String) -> None:
         self.controller_mode = msg.data
 
     def _on_task(self, msg: String) -> None:
-        self.task = json.loads(msg.data)
+        self.task = self._json('/scene/task', msg.data)
 
     def call(self, name: str, request=None, *, timeout_s: float = 10.0):
         """Call a Trigger (or, with a SetBool request, SetBool) service; return the response.

@@ -82,9 +82,18 @@ def load(name: str) -> tuple:
 
 
 def task_from_json(text: str):
-    """Return the task object of a /scene/task JSON (any registered assembly), or None for none."""
+    """Return the task object of a /scene/task JSON (any registered assembly), or None for none.
+
+    ValueError for anything else: not JSON, not an object, a task its fixture cannot read.
+    """
     import json
-    name = json.loads(text).get('name', '')
+    data = json.loads(text)
+    if not isinstance(data, dict) or not isinstance(data.get('name', ''), str):
+        raise ValueError(f'not a task description: {text[:60]!r}')
+    name = data.get('name', '')
     if not name:
         return None
-    return registry.fixture(name).task_from_json(text)
+    try:
+        return registry.fixture(name).task_from_json(text)
+    except (KeyError, TypeError, AttributeError, IndexError) as error:
+        raise ValueError(f'a {name} task its fixture cannot read ({error!r})') from None

@@ -8,7 +8,7 @@ from adept_common.resources import share_file
 from adept_common.robot import HOME_Q, RobotModel
 from adept_nac.admittance import default_gains
 from adept_nac.control import default_pd_gains, IdentifiedParams
-from adept_nac.cycle import ControllerCycle
+from adept_nac.cycle import ControllerCycle, MAX_ATTRACTOR_VELOCITY
 from adept_sim.gate import CommandGate
 from assembly_records.policy import (assembly_file_name, PolicyError, SimClock, split_path,
                                      SplitPolicy, TopicSelection, unique_base)
@@ -133,6 +133,39 @@ def test_cycle_clamps_absurd_attractors_and_forces_and_counts_them(cycle_parts):
     limit = np.asarray(cycle.admittance.gains.max_wrench)
     assert np.all(np.isfinite(out.command)) and np.all(np.abs(out.f_vir) <= limit + 1e-9)
     assert np.all(np.abs(out.command) <= cycle.ident.command_limit + 1e-9)
+
+
+def test_cycle_clamps_absurd_velocities_and_sensed_wrenches_and_never_outputs_nan(
+        cycle_parts, monkeypatch):
+    # Found by fuzzing the graph: an attractor velocity of 1e308 m/s or a foreign wrench of
+    # 1e308 N made the NAC model overflow into NaN commands.
+    q, qd = np.array(HOME_Q), np.zeros(4)
+    for push, f_env, counter in (
+            (lambda c: c.push_velocity(MS, [1e308, 0.0, -1e9, 1e9]), np.zeros(4),
+             'velocity_clamps'),
+            (lambda c: None, np.full(4, 1e308), 'sensed_clamps')):
+        cycle = make_cycle(cycle_parts)
+        cycle.step(0, q, qd, np.zeros(4))
+        push(cycle)
+        for k in range(1, 30):
+            out = cycle.step(k * MS, q, qd, f_env)
+            assert np.all(np.isfinite(out.command)), (counter, k, out.command)
+            assert np.all(np.abs(out.command) <= cycle.ident.command_limit + 1e-9)
+        assert getattr(cycle, counter) >= 1 and cycle.nonfinite_commands == 0
+    velocity = cycle.track.at(29 * MS)[1]
+    assert np.all(np.abs(velocity) <= MAX_ATTRACTOR_VELOCITY)
+    # The last line of defence: whatever went wrong upstream, a NaN is zeroed and counted.
+    cycle = make_cycle(cycle_parts)
+    monkeypatch.setattr(cycle.admittance, 'update', lambda *a: (np.full(4, np.nan), None,
+                                                                cycle_parts_info()))
+    out = cycle.step(0, q, qd, np.zeros(4))
+    assert not out.command.any() and cycle.nonfinite_commands == 1
+    assert any('non-finite command zeroed' in e for e in out.events)
+
+
+def cycle_parts_info():
+    from types import SimpleNamespace
+    return SimpleNamespace(distance_clamped=False, wrench_clamped=False, f_vir=np.zeros(4))
 
 
 # --- the supervisor's command throttle and core ---------------------------------------------

@@ -168,3 +168,12 @@ def test_only_the_assemblys_own_modules_and_the_registry_name_it():
         text = path.read_text()
         assert 'peg_in_hole' not in text or path.name == 'demo.py' and text.count(
             'peg_in_hole') == 1, f'{path.relative_to(ROOT)} names peg_in_hole'
+
+
+@pytest.mark.parametrize('text', ['[]', '3', '"x"', '{"name": 7}', '{"name": "peg_in_hole"}',
+                                  '{"name": "peg_in_hole", "seed": -1}', 'not json'])
+def test_a_malformed_scene_task_is_a_value_error(text):
+    # Found by fuzzing /scene/task: '[]' ended the supervisor with an AttributeError.
+    from assembly_supervisor.spec import task_from_json
+    with pytest.raises(ValueError):
+        task_from_json(text)

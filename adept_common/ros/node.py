@@ -72,6 +72,30 @@ def wall_timer(node: Node, period_s: float, callback: Callable[[], None]):
     return node.create_timer(period_s, callback, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
 
+def guard_clock(node: Node) -> None:
+    """Refuse /clock messages rclpy's time source would raise on (a negative time).
+
+    rclpy's TimeSource turns a /clock stamp with negative seconds into a ValueError inside
+    the executor, which ends the node: one bad message from any publisher would take down
+    every node on sim time. Such messages are dropped here, counted and logged.
+    """
+    node.refused_clock_messages = 0
+    for subscription in node.subscriptions:
+        if subscription.topic_name != '/clock':
+            continue
+        inner = subscription.callback
+
+        def checked(msg, inner=inner):
+            if msg.clock.sec < 0:
+                node.refused_clock_messages += 1
+                node.get_logger().warning(f'/clock: negative time {msg.clock.sec} s refused '
+                                          f'({node.refused_clock_messages} so far)',
+                                          throttle_duration_sec=1.0)
+                return
+            inner(msg)
+        subscription.callback = checked
+
+
 def publish_diagnostics(node: Node, publisher, status: DiagnosticStatus) -> None:
     """Publish one status on /diagnostics, stamped with the node's clock."""
     array = DiagnosticArray()
@@ -180,6 +204,7 @@ def run_node(factory: Callable[[], Node], args=None,
             node = factory()
         except STARTUP_ERRORS as error:
             startup_error(name, error)
+        guard_clock(node)
         executor = EventsExecutor()
         executor.add_node(node)
         if spin is None:
