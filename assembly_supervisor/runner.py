@@ -146,11 +146,11 @@ class SupervisorCore:
             have = f'a {self.task.name} fixture' if self.task is not None else 'no fixture'
             return (f'adept_sim reports {have}, not {name} (set its task parameter to '
                     f'{name} and call /adept_sim/reset)')
-        if self.last_sense_wall is None or now_wall - self.last_sense_wall > FRESH_DATA_S:
-            return 'no joint states and wrench of the same step lately (is the graph up?)'
         if self.breakaway:
             return (f'the break-away device has tripped ({self.breakaway}): call '
                     '/adept_sim/reset to re-attach the end-effector')
+        if self.last_sense_wall is None or now_wall - self.last_sense_wall > FRESH_DATA_S:
+            return 'no joint states and wrench of the same step lately (is the graph up?)'
         if not self.sensor_tared:
             return 'the force sensor is not tared yet'
         if self.controller_mode is None:

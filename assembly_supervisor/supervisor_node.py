@@ -329,11 +329,23 @@ class SupervisorNode(Node):
                   'commands_skipped': core.throttle.skipped,
                   'fixture': core.task.name if core.task else '',
                   'registered': ' '.join(self.assemblies)}
+        now = time.monotonic()
+        for stream in ('joints', 'wrench'):       # the watchdog's view of the sensed data
+            arrived = core.last_arrival.get(stream)
+            values[f'{stream}_age_s'] = f'{now - arrived:.2f}' if arrived is not None else 'never'
+        values['controller_alive'] = core.controller_alive
+        values['breakaway'] = core.breakaway or 'engaged'
+        level, message = DiagnosticStatus.OK, 'running' if core.running else 'idle'
         if core.task is not None:
             values['task_seed'] = core.task.seed
+            if not core.running:
+                values['start_refused_because'] = core.not_ready(core.task.name, now) or '-'
+        if core.breakaway or not core.controller_alive:
+            level = DiagnosticStatus.WARN
+            message = f'{message}; ' + ('break-away tripped' if core.breakaway
+                                        else 'no live nac_controller')
         publish_diagnostics(self, self.diag_pub, diagnostic_status(
-            self, level=DiagnosticStatus.OK, message='running' if core.running else 'idle',
-            values=values))
+            self, level=level, message=message, values=values))
 
 
 def stop_reason() -> str:

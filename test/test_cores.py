@@ -58,6 +58,22 @@ def test_gate_counts_late_and_refuses_commands_ahead_of_time():
         CommandGate(hold_steps=1, clock_mode='warp')
 
 
+def test_gate_in_realtime_brakes_when_commands_stop_and_releases_when_they_return():
+    gate = CommandGate(hold_steps=3, clock_mode='realtime')
+    gate.offer(0, 0, [2.0] * 4)
+    assert list(gate.take()[0]) == [2.0] * 4
+    changes = []
+    for _ in range(4):                   # the deadline loop ticks on, no command arrives
+        gate.realtime_tick()
+        command, change = gate.take()
+        changes.append(change)
+    assert changes == [None, None, None, 'stop'] and gate.safe_stop and not command.any()
+    assert gate.late == 4
+    gate.offer(123 * MS, 0, [1.0] * 4)   # realtime: any stamp is taken
+    command, change = gate.take()
+    assert change == 'release' and list(command) == [1.0] * 4
+
+
 # --- the controller cycle -------------------------------------------------------------------
 @pytest.fixture(scope='module')
 def cycle_parts():

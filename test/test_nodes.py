@@ -214,3 +214,26 @@ def test_sim_refuses_bad_task_variants(node):
 def node_reset_args():
     from std_srvs.srv import Trigger
     return Trigger.Request(), Trigger.Response()
+
+
+@pytest.mark.parametrize('node', [supervisor], indirect=True)
+def test_supervisor_health_reports_the_watchdog_state_and_a_tripped_breakaway(node):
+    from std_msgs.msg import String
+
+    from adept_sim.fixtures.peg_in_hole import peg_in_hole_task
+    reports = []
+    node.diag_pub = type('Capture', (), {'publish': lambda self, msg: reports.append(msg)})()
+    node._on_task(String(data=peg_in_hole_task(2, layers=2).to_json()))
+    node._on_breakaway(String(data='{"tripped": true, "cause": "tangential force 300 N"}'))
+    node._publish_diagnostics()
+    status = reports[-1].status[0]
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.level == DiagnosticStatus.WARN and 'break-away tripped' in status.message
+    assert values['breakaway'] == 'tangential force 300 N'
+    assert values['joints_age_s'] == 'never' and values['wrench_age_s'] == 'never'
+    assert 'break-away device has tripped' in values['start_refused_because']
+    node._on_breakaway(String(data='{"tripped": false}'))
+    node._on_breakaway(String(data='not json'))            # refused, logged, state kept
+    node._publish_diagnostics()
+    values = {kv.key: kv.value for kv in reports[-1].status[0].values}
+    assert values['breakaway'] == 'engaged'

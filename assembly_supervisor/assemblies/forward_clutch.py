@@ -69,7 +69,7 @@ class ClutchParams(AssemblyParams):
     improved_yaw_amplitude_rad: float = param(1.0, 'improved: yaw amplitude (the flange '
                                               'turned far before reversing)', low=0.01,
                                               high=4.5)
-    improved_yaw_rate_rad_s: float = param(2.5, 'improved: yaw rate (kept up against the '
+    improved_yaw_rate_rad_s: float = param(4.0, 'improved: yaw rate (kept up against the '
                                            'ring friction)', low=0.01, high=10.0)
     improved_yaw_stiffness_nm_per_rad: float = param(15.0, 'improved: K_vir yaw', low=0.1,
                                                      high=100.0)
