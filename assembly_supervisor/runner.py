@@ -114,6 +114,7 @@ class SupervisorCore:
         self.last_sense_wall = None
         self.last_arrival = {}           # stream (STREAMS) -> wall time of its last message
         self.breakaway = ''              # why adept_sim's break-away device tripped ('': not)
+        self.clock_publishers = 1        # /clock publishers in the domain (the node counts)
         self.run = None                  # the AssemblyRun (current or last)
         self.pending = None              # (AssemblyRun, params) while configuring
         self.rcc_configured = False
@@ -359,7 +360,10 @@ class SupervisorCore:
     def _world_restarted(self, actions: Actions) -> None:
         """End the run on a simulator reset (failed if still going), re-enable, idle."""
         if self.phase in (CONFIGURING, RUNNING):
-            ended = self.fail('sim time went backwards (adept_sim reset) during the assembly')
+            cause = 'adept_sim reset' if self.clock_publishers <= 1 else (
+                f'{self.clock_publishers} /clock publishers in this ROS domain: another '
+                'simulator runs here (give each graph its own ROS_DOMAIN_ID)')
+            ended = self.fail(f'sim time went backwards ({cause}) during the assembly')
             actions.results.extend(ended.results)
             actions.log.extend(ended.log)
         if self.run is not None or self.phase != IDLE:

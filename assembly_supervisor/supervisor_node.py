@@ -318,6 +318,7 @@ class SupervisorNode(Node):
 
     def _watchdog(self) -> None:
         self.core.controller_alive = self._controller_alive()
+        self.core.clock_publishers = self.count_publishers('/clock')
         self._act(self.core.watchdog(time.monotonic()))
 
     def _publish_diagnostics(self) -> None:

@@ -368,6 +368,11 @@ def test_core_ends_the_run_on_a_simulator_reset_and_on_abort():
     aborted = core.abort('by the user').results[-1]
     assert aborted['outcome'] == 'aborted' and aborted['reason'] == 'by the user'
     assert core.abort('again').results == []
+    # A second simulator in the domain: time jumps back too, and the reason says why.
+    core = running_core()
+    core.clock_publishers = 2
+    jumped = core.step(0, np.zeros(4), np.zeros(4), 101.0).results[-1]
+    assert '2 /clock publishers in this ROS domain: another simulator' in jumped['reason']
 
 
 # --- the player's schedule and the recorder's policy ----------------------------------------
