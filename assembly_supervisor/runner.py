@@ -41,7 +41,7 @@ STREAMS = {'joints': '/joint_states (adept_sim)', 'wrench': '/ft_sensor/wrench (
 CONTROLLER_GONE_S = 2.0
 # nac_controller reports on /diagnostics every wall second: silent this long, it is gone
 # (discovery keeps a SIGKILLed node listed for its lease, ~20 s).
-CONTROLLER_SILENT_S = 3.0
+CONTROLLER_SILENT_S = 5.0
 # The controller and the RCC must be configured within this (wall time) of a start.
 CONFIGURE_TIMEOUT_S = 10.0
 IDLE, CONFIGURING, RUNNING, FINISHED = 'IDLE', 'CONFIGURING', 'RUNNING', 'FINISHED'
