@@ -237,3 +237,33 @@ def test_supervisor_health_reports_the_watchdog_state_and_a_tripped_breakaway(no
     node._publish_diagnostics()
     values = {kv.key: kv.value for kv in reports[-1].status[0].values}
     assert values['breakaway'] == 'engaged'
+
+
+def test_guard_clock_drops_negative_clock_stamps_and_leaves_raw_subscriptions_alone(ros):
+    # Found by fuzzing: rclpy's time source raises on a negative /clock stamp, which ended
+    # every node on sim time. A recorder's raw /clock subscription must still get bytes.
+    from rclpy.node import Node
+    from rosgraph_msgs.msg import Clock
+
+    from adept_common.ros.node import guard_clock
+    node = Node('guard_clock_test',
+                parameter_overrides=[Parameter('use_sim_time', value=True)])
+    try:
+        raw_seen = []
+        node.create_subscription(Clock, '/clock', raw_seen.append, 10, raw=True)
+        guard_clock(node)
+        typed = [s for s in node.subscriptions if s.topic_name == '/clock' and not s.raw]
+        raw = [s for s in node.subscriptions if s.topic_name == '/clock' and s.raw]
+        assert len(typed) == 1 and len(raw) == 1
+        bad = Clock()
+        bad.clock.sec = -5
+        typed[0].callback(bad)                       # dropped, counted, no exception
+        assert node.refused_clock_messages == 1
+        good = Clock()
+        good.clock.sec = 7
+        typed[0].callback(good)
+        assert node.get_clock().now().nanoseconds == 7 * 10**9
+        raw[0].callback(b'\x00\x01\x00\x00')         # bytes pass untouched
+        assert raw_seen == [b'\x00\x01\x00\x00']
+    finally:
+        node.destroy_node()

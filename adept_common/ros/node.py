@@ -81,8 +81,8 @@ def guard_clock(node: Node) -> None:
     """
     node.refused_clock_messages = 0
     for subscription in node.subscriptions:
-        if subscription.topic_name != '/clock':
-            continue
+        if subscription.topic_name != '/clock' or subscription.raw:
+            continue                # a raw subscription (a recorder's) takes any bytes
         inner = subscription.callback
 
         def checked(msg, inner=inner):
