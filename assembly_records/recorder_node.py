@@ -24,7 +24,7 @@ from std_srvs.srv import Trigger
 
 from adept_common.ros.messages import stamp_to_ns
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
-                                   refuse, run_node, wall_timer)
+                                   refuse, run_node, spin_executor, wall_timer)
 from assembly_records.bag import (BagError, BagWriter, leading_stamp_ns, message_class,
                                   stamp_first)
 from assembly_records.policy import (assembly_file_name, PolicyError, SimClock, split_path,
@@ -336,9 +336,28 @@ class RecorderNode(Node):
         super().destroy_node()
 
 
+# At a stop, keep taking what DDS still holds for this long (wall time) before the file
+# closes: a final result published just before the stop must reach the bag.
+DRAIN_S = 0.3
+
+
+def spin_then_drain(node, executor, keep_running) -> None:
+    """Spin until asked to stop, then drain the queued messages for DRAIN_S."""
+    import time
+
+    from rclpy._rclpy_pybind11 import RCLError
+    spin_executor(executor, keep_running)
+    deadline = time.monotonic() + DRAIN_S
+    try:
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.02)
+    except RCLError:
+        pass                        # the context went away: nothing more to take
+
+
 def main(args=None) -> None:
     """Entry point of the bag_recorder executable."""
-    run_node(RecorderNode, args, name='bag_recorder')
+    run_node(RecorderNode, args, spin=spin_then_drain, name='bag_recorder')
 
 
 if __name__ == '__main__':
