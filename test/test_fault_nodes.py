@@ -71,6 +71,21 @@ bag_recorder:
 """
 
 
+def pressing(graph, names):
+    """Start the nodes, then an assembly; return the client once it presses."""
+    for name in names:
+        graph.start(name)
+    client = make_client(graph.domain, lockstep_topics=False)
+    try:
+        assert wait_for(lambda: client.task is not None, client, 60.0)
+        start_assembly(client, '/assembly/start_press_release', 90.0)
+        assert wait_for(lambda: client.assembly_state == 'PRESS', client, 60.0)
+    except BaseException:
+        client.close()
+        raise
+    return client
+
+
 def recorded(bag, topic, kind):
     from rclpy.serialization import deserialize_message
     return [deserialize_message(m.data, kind) for m in read_messages(bag, topics=[topic])]
@@ -86,14 +101,9 @@ def test_a_killed_sensor_is_named_the_controller_holds_and_the_bag_keeps_the_res
     domain = isolated_domain_id()
     graph = HandStarted(tmp_path, domain, params_for(bags))
     try:
-        for name in ('bag_recorder', 'adept_sim', 'ft_sensor', 'nac_controller',
-                     'assembly_supervisor'):
-            graph.start(name)
-        client = make_client(domain, lockstep_topics=False)
+        client = pressing(graph, ('bag_recorder', 'adept_sim', 'ft_sensor', 'nac_controller',
+                                  'assembly_supervisor'))
         try:
-            assert wait_for(lambda: client.task is not None, client, 60.0)
-            start_assembly(client, '/assembly/start_press_release', 90.0)
-            assert wait_for(lambda: client.assembly_state == 'PRESS', client, 60.0)
             graph.kill('ft_sensor')
             result = wait_result(client, 30.0)
             assert result is not None, graph.log('assembly_supervisor')[-2000:]
@@ -134,13 +144,9 @@ def test_a_killed_controller_stops_the_sim_safely_and_a_restarted_one_is_taken_b
     domain = isolated_domain_id()
     graph = HandStarted(tmp_path, domain, params_for(tmp_path / 'bags'))
     try:
-        for name in ('adept_sim', 'ft_sensor', 'nac_controller', 'assembly_supervisor'):
-            graph.start(name)
-        client = make_client(domain, lockstep_topics=False)
+        client = pressing(graph, ('adept_sim', 'ft_sensor', 'nac_controller',
+                                  'assembly_supervisor'))
         try:
-            assert wait_for(lambda: client.task is not None, client, 60.0)
-            start_assembly(client, '/assembly/start_press_release', 90.0)
-            assert wait_for(lambda: client.assembly_state == 'PRESS', client, 60.0)
             graph.kill('nac_controller')
             result = wait_result(client, 30.0)
             assert result is not None and result['outcome'] == 'failed'
