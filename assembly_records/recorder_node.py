@@ -98,7 +98,9 @@ class RecorderNode(Node):
         self.latched = {}               # topic -> (data, log ns) of its last message
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         if self.sim_clock is not None:
-            self.create_subscription(Clock, '/clock', self._on_clock, QoSProfile(depth=10))
+            # As deep as the recorded topics: behind, the clock keeps pace with the data
+            # it times instead of dropping ticks and running ahead of the backlog.
+            self.create_subscription(Clock, '/clock', self._on_clock, QoSProfile(depth=DEPTH))
         for name, callback in (('start', self._on_start), ('stop', self._on_stop),
                                ('pause', self._on_pause), ('resume', self._on_resume)):
             self.create_service(Trigger, f'~/{name}', callback)

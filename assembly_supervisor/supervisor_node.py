@@ -21,6 +21,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 import numpy as np
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParametersAtomically
+from rclpy.duration import Duration
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Bool, String
@@ -43,7 +44,7 @@ from assembly_supervisor.runner import CONTROLLER_SILENT_S, SupervisorCore
 from assembly_supervisor.spec import task_from_json
 
 CONTROLLER_NODE = 'nac_controller'
-FINAL_RESULT_GRACE_S = 0.5
+FINAL_RESULT_ACK_S = 4.0             # above Fast DDS' 3 s heartbeat period
 
 
 class SupervisorNode(Node):
@@ -288,9 +289,13 @@ class SupervisorNode(Node):
             reason = stop_reason()
             self._act(self.core.fail(reason))
             self.get_logger().warning(f'assembly ended at stop: {reason}')
-            # Give the final result time to reach the recorder (reliable, latched) before
-            # the node and its publishers go.
-            time.sleep(FINAL_RESULT_GRACE_S)
+        # The results are reliable: a sample a loaded subscriber (the recorder) missed is
+        # repaired only on the writer's next heartbeat, so the node waits for every
+        # subscriber's acknowledgement before its publisher goes (bringup stops the
+        # supervisor first, the recorder last).
+        if not self.result_pub.wait_for_all_acked(Duration(seconds=FINAL_RESULT_ACK_S)):
+            self.get_logger().warning(f'/assembly/result: not acknowledged by every '
+                                      f'subscriber within {FINAL_RESULT_ACK_S} s')
         super().destroy_node()
 
     def _on_breakaway(self, msg: String) -> None:

@@ -155,7 +155,11 @@ def test_pause_step_and_resume(ros, bag):
             if 'next' not in calls:
                 calls['next'] = clients['play_next'].call_async(Trigger.Request())
                 calls['before_resume'] = count
-            elif 'resume' not in calls and calls['next'].done():
+            elif 'stepped' not in calls and calls['next'].done():
+                # The response and the message are separate entities: the message may be
+                # taken after the response; paused, nothing else comes, so count next tick.
+                calls['stepped'] = True
+            elif 'resume' not in calls and 'stepped' in calls:
                 calls['after_step'] = count
                 calls['frozen_clock'] = list(listener.clock)
                 calls['resume'] = clients['resume'].call_async(Trigger.Request())

@@ -60,7 +60,10 @@ def test_record_replay_rerecord_gives_the_same_messages(tmp_path):
     info = bag_info(original)
     assert info['topics']['/joint_states']['count'] > 1500
     assert info['topics']['/assembly/state']['durability'] == 'transient_local'
-    assert info['topics']['/scene/markers']['rate_hz'] == pytest.approx(30.3, rel=0.15)
+    # Markers every 33 steps: 1/33 of the joint states' rate (each rate is count over the
+    # bag's duration; in a 2.5 s bag its edges weigh too much to compare with 30.3 Hz).
+    rates = {t: info['topics'][t]['rate_hz'] for t in ('/scene/markers', '/joint_states')}
+    assert rates['/scene/markers'] / rates['/joint_states'] == pytest.approx(1 / 33, rel=0.1)
     # Sim-time log times: 1 kHz joint states 1 ms of sim time apart, on average.
     times = [m.log_time_ns for m in read_messages(original, topics=['/joint_states'])]
     assert (times[-1] - times[0]) / (len(times) - 1) == pytest.approx(1e6, rel=0.05)
