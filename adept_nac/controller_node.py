@@ -235,8 +235,11 @@ class ControllerNode(Node):
             self.get_logger().info(event)
         self._last_command = self.command_layout.encode(stamp_ns, effort=out.command)
         self.cmd_pub.publish(self._last_command)
-        self.state_pub.publish(self.state_layout.encode(stamp_ns, position=out.state))
-        if out.f_vir is not None:
+        # The diagnostic streams go to matched subscribers only (a recorder, an echo, a
+        # plot): nobody listening, the encoding and the publish are not worth 1 kHz.
+        if self.state_pub.get_subscription_count():
+            self.state_pub.publish(self.state_layout.encode(stamp_ns, position=out.state))
+        if out.f_vir is not None and self.virtual_pub.get_subscription_count():
             f = out.f_vir
             self.virtual_pub.publish(self.virtual_layout.encode(
                 stamp_ns, wrench=[f[0], f[1], f[2], 0.0, 0.0, f[3]]))

@@ -326,7 +326,8 @@ class SimNode(Node):
         state = self.world.arm_state()
         if self.world.step_count % self.clock_period == 0:
             self.clock_pub.publish(self.clock_layout.encode(stamp))
-        if self.markers_period and self.world.step_count % self.markers_period == 0:
+        if self.markers_period and self.world.step_count % self.markers_period == 0 \
+                and self.markers_pub.get_subscription_count():     # only when watched
             self._publish_markers(stamp)
         self.joint_pub.publish(self.joint_layout.encode(
             stamp, position=state.position, velocity=state.velocity,
