@@ -136,6 +136,34 @@ def test_safe_hold_until_the_sensor_is_tared_and_when_it_goes_stale(node):
 
 
 @pytest.mark.parametrize('node', [controller], indirect=True)
+def test_diagnostic_streams_go_only_to_matched_subscribers(node):
+    import time
+    from sensor_msgs.msg import JointState
+    from adept_common.ros.qos import LOCKSTEP_QOS
+    published = []
+    node.state_pub.publish = lambda data: published.append(data)
+    node.cmd_pub.publish = lambda data: None
+    q = [0.3, 1.5707963, -0.1, 0.2]
+
+    def cycle(k):
+        node._on_wrench(wrench_bytes(k * 1_000_000, [0.0] * 6))
+        node._on_joints(joint_bytes(k * 1_000_000, q))
+    cycle(0)
+    cycle(1)
+    assert published == [] and node.cycle.cycles >= 2     # cycles ran, nobody listened
+    listener = rclpy.create_node('state_listener')
+    try:
+        listener.create_subscription(JointState, '/nac/state', lambda m: None, LOCKSTEP_QOS)
+        deadline = time.monotonic() + 5.0
+        while not node.state_pub.get_subscription_count() and time.monotonic() < deadline:
+            time.sleep(0.02)
+        cycle(2)
+        assert len(published) == 1
+    finally:
+        listener.destroy_node()
+
+
+@pytest.mark.parametrize('node', [controller], indirect=True)
 def test_force_command_nan_releases_an_axis_and_inf_is_refused(node):
     from geometry_msgs.msg import WrenchStamped
     nan = float('nan')
