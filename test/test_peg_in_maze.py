@@ -1,0 +1,168 @@
+"""The peg-in-maze fixture (thesis 5.6): configurations, the oracle, the slotted holes, the key."""
+
+import itertools
+import json
+import math
+
+import numpy as np
+import pytest
+
+from adept_common.params import ParamError
+from adept_sim.fixtures.geometry import inside_outline, ordered_outline, outlined_plate_pieces
+from adept_sim.fixtures.peg_in_hole import (build_stack, LAYER_SIZE_M, LAYER_THICKNESS_M,
+                                            peg_in_hole_task)
+from adept_sim.fixtures.peg_in_maze import (all_configurations, FIXTURE, KEY_TIP_M, KEYED_PEG,
+                                            Layer, layer_outline, maze_task, MazeError,
+                                            oracle, parse_configuration, PegInMazeTask)
+
+pytestmark = pytest.mark.unit
+
+
+def polygon_area(points) -> float:
+    x, y = np.array(points).T
+    return 0.5 * abs(float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1))))
+
+
+@pytest.mark.parametrize('text, message', [
+    ('C,SS+,C,DS,SS-', 'has 6 layers'),
+    ('SS+,C,C,DS,SS-,C', 'top and bottom layers must be C'),
+    ('C,SS,C,DS,SS-,C', 'needs its slot direction'),
+    ('C,DS+,C,SS+,SS-,C', 'the others none'),
+    ('C,SS+,C,XX,SS-,C', 'is not one of'),
+    ('C,SS+,DS,DS,SS-,C', 'two SS, one DS and one C'),
+])
+def test_bad_configurations_are_refused_with_the_reason(text, message):
+    with pytest.raises(MazeError, match=message):
+        parse_configuration(text)
+    with pytest.raises(ParamError, match=message):
+        FIXTURE.params.create(configuration=text)
+
+
+def test_there_are_48_configurations_and_the_oracle_agrees_with_the_hand_rule():
+    configurations = all_configurations()
+    assert len(set(configurations)) == 48
+    for text in configurations:
+        layers = parse_configuration(text)
+        ss = [i for i, layer in enumerate(layers) if layer.kind == 'SS']
+        opposite = layers[ss[0]].direction != layers[ss[1]].direction
+        c_between = any(layers[i].kind == 'C' for i in range(ss[0] + 1, ss[1]))
+        # Futile exactly when the two slots point opposite ways and no C layer between them
+        # lets the key turn around (the key turns freely above the stack, layer 1 is C).
+        assert oracle(text)['solvable'] == (not opposite or c_between), text
+    assert sum(oracle(t)['solvable'] for t in configurations) == 32
+
+
+@pytest.mark.parametrize('text, solvable, turn', [
+    ('C,SS+,C,DS,SS-,C', True, 'turn at 3'),         # the thesis' backtracking case
+    ('C,SS-,C,SS+,DS,C', True, 'turn at 3'),
+    ('C,DS,SS+,C,SS-,C', True, 'turn at 4'),
+    ('C,SS+,SS+,DS,C,C', True, None),
+    ('C,C,DS,SS-,SS-,C', True, None),
+    ('C,SS+,DS,SS-,C,C', False, None),
+    ('C,C,SS+,SS-,DS,C', False, None),
+])
+def test_oracle_on_hand_worked_configurations(text, solvable, turn):
+    verdict = oracle(text)
+    assert verdict['solvable'] is solvable
+    if solvable:
+        assert verdict['path'][-1] == 'down to 6'
+        turns = [m for m in verdict['path'] if m.startswith('turn') and m != 'turn at 0']
+        assert turns == ([turn] if turn else [])
+    else:
+        assert 'point opposite ways' in verdict['reason']
+
+
+@pytest.mark.parametrize('layer, inside, outside', [
+    (Layer('C'), [(KEY_TIP_M, 0.0), (0.0, KEY_TIP_M), (-0.036, 0.0)], [(0.0, 0.0375)]),
+    (Layer('SS', 1), [(KEY_TIP_M, 0.0), (KEY_TIP_M, 0.0075), (0.0, 0.0285)],
+     [(-KEY_TIP_M, 0.0), (0.0, KEY_TIP_M), (0.031, 0.0085), (0.0, 0.0292)]),
+    (Layer('SS', -1), [(-KEY_TIP_M, 0.0)], [(KEY_TIP_M, 0.0)]),
+    (Layer('DS'), [(KEY_TIP_M, 0.0), (-KEY_TIP_M, 0.0),
+                   (0.035 * math.cos(math.radians(40)), 0.035 * math.sin(math.radians(40)))],
+     [(0.0, KEY_TIP_M), (0.035 * math.cos(math.radians(50)),
+                         0.035 * math.sin(math.radians(50)))]),
+])
+def test_slotted_holes_let_the_key_through_where_they_should(layer, inside, outside):
+    outline = layer_outline(layer, margin=0.0)
+    for point in inside:
+        assert inside_outline(outline, *point), (layer, point)
+    for point in outside:
+        assert not inside_outline(outline, *point), (layer, point)
+    # The convex pieces tile the plate minus exactly that hole.
+    pieces = outlined_plate_pieces(LAYER_SIZE_M, LAYER_THICKNESS_M, (0.01, -0.005), outline,
+                                   margin=0.0)
+    area = sum(polygon_area([v[:2] for v in piece[:len(piece) // 2]]) for piece in pieces)
+    hole = polygon_area(ordered_outline(outline)[0])
+    assert area == pytest.approx(LAYER_SIZE_M[0] * LAYER_SIZE_M[1] - hole, rel=1e-9)
+    for piece in pieces:
+        ring = np.array([v[:2] for v in piece[:len(piece) // 2]])
+        edges = np.diff(np.vstack([ring, ring[:1]]), axis=0)
+        cross = edges[:, 0] * np.roll(edges[:, 1], -1) - edges[:, 1] * np.roll(edges[:, 0], -1)
+        assert np.all(cross >= -1e-12) or np.all(cross <= 1e-12)
+        for x, y in ring:       # no corner of a piece inside the hole
+            assert not inside_outline(outline, x - 0.01, y + 0.005) or \
+                min(math.hypot(x - 0.01 - a, y + 0.005 - b) for a, b in outline) < 1e-9
+
+
+def test_tasks_are_drawn_from_the_seed_and_round_trip_through_json():
+    assert maze_task(3) == maze_task(3)
+    drawn = {maze_task(seed).configuration for seed in range(40)}
+    assert len(drawn) > 20 and drawn <= set(all_configurations())
+    task = maze_task(5, 'c, ss+, c, ds, ss-, c')
+    assert task.configuration == 'C,SS+,C,DS,SS-,C'
+    assert [round(d, 3) for d in task.layout.hole_diameters] == [0.074, 0.058, 0.074, 0.058,
+                                                                 0.058, 0.074]
+    data = json.loads(task.to_json())
+    assert data['name'] == 'peg_in_maze' and data['solvable'] is True
+    assert PegInMazeTask.from_json(task.to_json()) == task
+    with pytest.raises(MazeError, match='not a peg-in-maze task'):
+        PegInMazeTask.from_json('{"seed": 1}')
+
+
+def drop(make_world_with, model, layer: Layer, key_deg: float) -> float:
+    """Let the keyed peg fall (zero effort) onto a one-layer stack over the layer's hole;
+    return how far below the layer's top its tip came to rest (m)."""
+    diameter = 0.074 if layer.kind == 'C' else 0.058
+    task = peg_in_hole_task(4, layers=1, hole_diameters=[diameter])
+    world = make_world_with(KEYED_PEG)
+    world.set_breakaway_limits(0.0, 0.0)      # a free fall's landing is not what is tested
+    build_stack(world, task, lambda i: outlined_plate_pieces(
+        LAYER_SIZE_M, LAYER_THICKNESS_M, task.hole_offsets[0], layer_outline(layer)))
+    hole = task.hole_position(1)
+    top = task.layer_top_z(1)
+    world.reset(model.inverse_kinematics(np.array(
+        [hole[0], hole[1], top + 0.004, task.layer_yaws[0] + math.radians(key_deg)])))
+    for _ in range(700):
+        world.step(np.zeros(4))
+    return top - model.forward_kinematics(world.arm_state().position)[2]
+
+
+@pytest.fixture
+def make_world_with(urdf_path, plant):
+    from adept_sim.world import AdeptWorld
+    worlds = []
+
+    def factory(part):
+        world = AdeptWorld(urdf_path, plant, part=part)
+        worlds.append(world)
+        return world
+    yield factory
+    for world in worlds:
+        world.close()
+
+
+@pytest.mark.parametrize('layer, passes, blocked', [
+    (Layer('C'), (0, 90, 180), ()),
+    (Layer('SS', 1), (0, 2), (8, 90, 180)),
+    (Layer('SS', -1), (180,), (0, 90)),
+    (Layer('DS'), (0, 25, 180), (90, 60)),
+])
+def test_the_key_passes_a_layer_only_where_its_hole_lets_it(make_world_with, model, layer,
+                                                            passes, blocked):
+    for key_deg, through in itertools.chain(((d, True) for d in passes),
+                                           ((d, False) for d in blocked)):
+        depth = drop(make_world_with, model, layer, key_deg)
+        if through:         # down to the container's floor, one layer thickness below
+            assert depth == pytest.approx(LAYER_THICKNESS_M, abs=1e-3), (layer, key_deg)
+        else:               # the key rests on the layer
+            assert abs(depth) < 1e-3, (layer, key_deg, depth)
