@@ -49,6 +49,8 @@ BUILTIN = (
                  'assembly_supervisor.assemblies.forward_clutch'),
     Registration('sun_gear', 'adept_sim.fixtures.sun_gear',
                  'assembly_supervisor.assemblies.sun_gear'),
+    Registration('peg_in_maze', 'adept_sim.fixtures.peg_in_maze',
+                 'assembly_supervisor.assemblies.peg_in_maze'),
 )
 
 

@@ -88,14 +88,15 @@ class BreakawayParams:
     """The break-away device above the sensor (thesis ch. 2): its trip loads and tether.
 
     It disengages when the tangential force through it or the bending moment about it passes
-    its threshold (0 disables that criterion).
+    its threshold (0 disables that criterion) for at least duration_s (0: a single step).
     """
 
     tangential_force_n: float = 0.0
     bending_moment_nm: float = 0.0
+    duration_s: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ('tangential_force_n', 'bending_moment_nm'):
+        for name in ('tangential_force_n', 'bending_moment_nm', 'duration_s'):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0.0):
                 raise PlantConfigError(f'breakaway.{name} must be a number >= 0, got {value!r}')
@@ -164,9 +165,10 @@ def plant_from_dict(data: dict) -> PlantParams:
         rcc_params = RccParams(**{k: (bool(v) if k == 'locked_at_start' else float(v))
                                   for k, v in rcc.items()})
         breakaway = data.get('breakaway', {})
-        known = {'tangential_force_n', 'bending_moment_nm'}
+        known = {'tangential_force_n', 'bending_moment_nm', 'duration_s'}
         if not isinstance(breakaway, dict) or set(breakaway) - known:
-            raise PlantConfigError("'breakaway' takes tangential_force_n and bending_moment_nm")
+            raise PlantConfigError("'breakaway' takes tangential_force_n, bending_moment_nm "
+                                   'and duration_s')
         breakaway = BreakawayParams(**{k: float(v) for k, v in breakaway.items()})
         sensor = data['sensor']
         crosstalk = _vector(sensor, 'crosstalk', 36).reshape(6, 6)

@@ -125,6 +125,7 @@ class AdeptWorld:
         self.breakaway_tripped = None     # None, or the load that tripped it (a dict)
         self.breakaway_peak = np.zeros(2)  # largest tangential force (N), bending moment (N m)
         self.breakaway_trips = 0
+        self._breakaway_over_steps = 0    # consecutive steps above a trip load
         self._breakaway = None            # (free body, tether constraint, saved link masses)
         self.step_count = 0
         self.braked = False
@@ -184,6 +185,7 @@ class AdeptWorld:
         for index in self.rcc:
             pb.resetJointState(self.robot, index, 0.0, 0.0, physicsClientId=c)
         self._reattach()
+        self._breakaway_over_steps = 0
         if not self.grasped:
             self._grasp_part_link()
         self.step_count = 0
@@ -272,10 +274,14 @@ class AdeptWorld:
         return np.array([math.hypot(fx, fy), math.hypot(mx + d * fy, my - d * fx)])
 
     def set_breakaway_limits(self, tangential_force_n: float, bending_moment_nm: float) -> None:
-        """Set the trip loads (the device's screws; 0 disables a criterion)."""
+        """Set the trip loads (the device's screws; 0 disables a criterion).
+
+        The duration a load must last stays the plant's.
+        """
         try:
             self.breakaway_limits = BreakawayParams(float(tangential_force_n),
-                                                    float(bending_moment_nm))
+                                                    float(bending_moment_nm),
+                                                    self.breakaway_limits.duration_s)
         except PlantConfigError as error:
             raise WorldError(str(error)) from None
 
@@ -288,7 +294,8 @@ class AdeptWorld:
         over = [(name, value, limit) for name, value, limit in (
             ('tangential force', load[0], limits.tangential_force_n),
             ('bending moment', load[1], limits.bending_moment_nm)) if limit and value > limit]
-        if over:
+        self._breakaway_over_steps = self._breakaway_over_steps + 1 if over else 0
+        if over and self._breakaway_over_steps * self.dt_s >= limits.duration_s - 1e-12:
             name, value, limit = over[0]
             unit = 'N' if name == 'tangential force' else 'N m'
             self._trip({'cause': f'{name} {value:.1f} {unit} above {limit:g} {unit}',

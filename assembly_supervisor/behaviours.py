@@ -631,3 +631,87 @@ class ScrewIn(Behaviour):
         else:
             pose[2] = self.depth_z
         return Command(pose=pose, velocity=velocity)
+
+
+class YawSweptSearch(PathSearch):
+    """A path search whose yaw sweeps a triangle wave around a yaw (thesis 5.6).
+
+    The rotational search of the keyed peg: yaw_for(ctx) +- amplitude_rad at rate_rad_s.
+    """
+
+    def __init__(self, path_for, *, yaw_for, amplitude_rad: float, rate_rad_s: float,
+                 **kwargs) -> None:
+        super().__init__(path_for, **kwargs)
+        self.yaw_for = yaw_for
+        self.amplitude = float(amplitude_rad)
+        self.rate = float(rate_rad_s)
+
+    def tick(self, ctx: Context) -> Command:
+        """Return the path search's command, its yaw swept."""
+        command = super().tick(ctx)
+        offset, sign = triangle(self.rate * (ctx.sense.t - self.t0), self.amplitude)
+        command.pose[3] = float(self.yaw_for(ctx)) + offset
+        if self.status is None:
+            command.velocity[3] = sign * self.rate
+        return command
+
+
+class Turn(Behaviour):
+    """Turn the yaw attractor to target(ctx) at rate_rad_s, x-y held, z at z_for(ctx).
+
+    status 'arrived' settle_s after the attractor reached the target; 'blocked' when the
+    sensed z moment stays above moment_limit_nm for stop_s (the key against a slot's side):
+    then memory['stop_yaw'] is the robot's yaw at the stop and the attractor stays there.
+    """
+
+    STATUSES = ('arrived', 'blocked')
+
+    def __init__(self, target, *, rate_rad_s: float, z_for=None, moment_limit_nm: float,
+                 stop_s: float, settle_s: float = 0.2) -> None:
+        super().__init__()
+        self.target = target
+        self.rate = float(rate_rad_s)
+        self.z_for = z_for
+        self.moment_limit = float(moment_limit_nm)
+        self.stop_s = float(stop_s)
+        self.settle_s = float(settle_s)
+        self.goal = 0.0
+        self.high_since = None
+        self.reached_at = None
+        self.stopped = None
+
+    def start(self, ctx: Context) -> None:
+        """From the robot's pose, toward the target yaw."""
+        super().start(ctx)
+        self.goal = float(self.target(ctx))
+        self.high_since = self.reached_at = self.stopped = None
+        if self.z_for is not None:
+            self.hold[2] = float(self.z_for(ctx))
+
+    def tick(self, ctx: Context) -> Command:
+        """Yaw attractor ramping to the goal; watch the moment."""
+        pose = self.hold.copy()
+        velocity = np.zeros(4)
+        if self.stopped is not None:
+            pose[3] = self.stopped
+            return Command(pose=pose)
+        delta = self.goal - self.hold[3]
+        turned = self.rate * (ctx.sense.t - self.t0)
+        if turned >= abs(delta):
+            pose[3] = self.goal
+            self.reached_at = ctx.sense.t if self.reached_at is None else self.reached_at
+            if ctx.sense.t - self.reached_at >= self.settle_s:
+                self.status = 'arrived'
+        else:
+            pose[3] = self.hold[3] + math.copysign(turned, delta)
+            velocity[3] = math.copysign(self.rate, delta)
+        if abs(ctx.sense.wrench[3]) > self.moment_limit:
+            self.high_since = ctx.sense.t if self.high_since is None else self.high_since
+            if ctx.sense.t - self.high_since >= self.stop_s:
+                self.stopped = float(ctx.sense.pose[3])
+                ctx.memory['stop_yaw'] = self.stopped
+                self.status = 'blocked'
+                pose[3], velocity[3] = self.stopped, 0.0
+        else:
+            self.high_since = None
+        return Command(pose=pose, velocity=velocity)

@@ -37,9 +37,12 @@ rcc:
 # force or a bending moment through it above these disengages the lower end-effector, which
 # then dangles on its tether. Above the largest loads of the seeded assemblies (measured:
 # 151 N and 35 N m, the clutch under ifc), far below what would damage the stack.
+# A detent must be pushed over for duration_s: the contact solver's one-step spikes (257 N for
+# 1 ms, a key's corner on a plate's rim in the peg-in-maze) are no load it feels.
 breakaway:
   tangential_force_n: 250.0
   bending_moment_nm: 60.0
+  duration_s: 0.003
 # The raw gauge output of the sensor: raw = crosstalk @ wrench_sensor + bias. The ft_sensor
 # node's decoupling matrix undoes the crosstalk (the vendor matrix of thesis ch. 2).
 sensor:

@@ -78,3 +78,18 @@ def test_disabled_it_never_trips(make_world):
     world.set_breakaway_limits(0.0, 0.0)
     hold_still(world, 50, push=[400.0, 0.0, 0.0])
     assert world.breakaway_tripped is None
+
+
+def test_a_load_must_last_the_devices_duration_to_trip_it(make_world, monkeypatch):
+    world = make_world()
+    assert world.breakaway_limits.duration_s == pytest.approx(0.003)   # config/plant.yaml
+    loads = iter([[300.0, 0.0]] * 2 + [[0.0, 0.0]] + [[300.0, 0.0]] * 3)
+    monkeypatch.setattr(world, 'breakaway_load', lambda: np.array(next(loads)))
+    for _ in range(3):          # two steps over 250 N, then below: solver spikes, no trip
+        world.step(np.zeros(4))
+    assert world.breakaway_tripped is None
+    for _ in range(2):
+        world.step(np.zeros(4))
+    assert world.breakaway_tripped is None
+    world.step(np.zeros(4))     # the third step in a row: 3 ms over the limit
+    assert world.breakaway_tripped['cause'] == 'tangential force 300.0 N above 250 N'

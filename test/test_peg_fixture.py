@@ -9,10 +9,9 @@ import pytest
 from adept_nac.admittance import ForceOverride
 from adept_nac.attractor import AttractorTrack
 from adept_sim.fixtures.geometry import holed_plate_pieces
-from adept_sim.fixtures.peg_in_hole import (build_peg_in_hole, CONTAINER_INNER_M,
-                                            hole_positions, LAYER_SIZE_M, MAX_ECCENTRICITY_M,
-                                            PEG_DIAMETER_M, peg_in_hole_task, PegInHoleTask,
-                                            solvable, TaskError)
+from adept_sim.fixtures.layers import (CONTAINER_INNER_M, hole_positions, LAYER_SIZE_M,
+                                       MAX_ECCENTRICITY_M, PEG_DIAMETER_M, solvable, TaskError)
+from adept_sim.fixtures.peg_in_hole import build_peg_in_hole, peg_in_hole_task, PegInHoleTask
 
 pytestmark = pytest.mark.unit
 

@@ -9,8 +9,8 @@ import pytest
 
 from adept_common.params import ParamError
 from adept_sim.fixtures.geometry import inside_outline, ordered_outline, outlined_plate_pieces
-from adept_sim.fixtures.peg_in_hole import (build_stack, LAYER_SIZE_M, LAYER_THICKNESS_M,
-                                            peg_in_hole_task)
+from adept_sim.fixtures.layers import build_stack, LAYER_SIZE_M, LAYER_THICKNESS_M
+from adept_sim.fixtures.peg_in_hole import peg_in_hole_task
 from adept_sim.fixtures.peg_in_maze import (all_configurations, FIXTURE, KEY_TIP_M, KEYED_PEG,
                                             Layer, layer_outline, maze_task, MazeError,
                                             oracle, parse_configuration, PegInMazeTask)
@@ -159,8 +159,8 @@ def make_world_with(urdf_path, plant):
 ])
 def test_the_key_passes_a_layer_only_where_its_hole_lets_it(make_world_with, model, layer,
                                                             passes, blocked):
-    for key_deg, through in itertools.chain(((d, True) for d in passes),
-                                           ((d, False) for d in blocked)):
+    trials = itertools.chain(((d, True) for d in passes), ((d, False) for d in blocked))
+    for key_deg, through in trials:
         depth = drop(make_world_with, model, layer, key_deg)
         if through:         # down to the container's floor, one layer thickness below
             assert depth == pytest.approx(LAYER_THICKNESS_M, abs=1e-3), (layer, key_deg)

@@ -20,10 +20,9 @@ to each layer's clearance).
 from dataclasses import dataclass, fields
 import math
 
-import numpy as np
-
 from adept_common.params import param, ParamError
-from adept_sim.fixtures.peg_in_hole import LAYER_THICKNESS_M
+from adept_sim.fixtures.layers import LAYER_THICKNESS_M
+from assembly_supervisor.assemblies.layers import PegKnowledge
 from assembly_supervisor.automaton import Automaton, on_status, State, Transition
 from assembly_supervisor.behaviours import (Approach, BoundaryLocation, GoTo, Move, PathSearch,
                                             RectangularPath, SpiralPath)
@@ -140,34 +139,6 @@ class PegParams(AssemblyParams):
     def pick(self, name: str) -> float:
         """Return the strategy's value of a threshold that the improved strategy changes."""
         return getattr(self, f'improved_{name}' if self.strategy == 'improved' else name)
-
-
-@dataclass(frozen=True)
-class PegKnowledge:
-    """What the controller knows of the fixture in advance (thesis: the first hole).
-
-    first_hole: xy of layer 1's hole; approach: xy over layer 1 clear of it; layer1_top_z;
-    layers; clearances per layer (improved strategy); centre: the search centre, known
-    (improved strategy) or None (found by boundary location).
-    """
-
-    layers: int
-    first_hole: tuple
-    approach: tuple
-    layer1_top_z: float
-    clearances: tuple
-    centre: tuple = None
-
-    @classmethod
-    def from_task(cls, task, *, known_centre: bool) -> 'PegKnowledge':
-        """From a PegInHoleTask; the centre is what boundary location would find."""
-        centre = None
-        if known_centre:
-            centre = tuple(np.array(task.container_centre) + np.array(task.hole_offsets[0]))
-        return cls(layers=task.layers, first_hole=tuple(task.hole_position(1)),
-                   approach=tuple(task.approach_point()), layer1_top_z=task.layer_top_z(1),
-                   clearances=tuple(task.clearance(i) for i in range(1, task.layers + 1)),
-                   centre=centre)
 
 
 def peg_in_hole_automaton(knowledge: PegKnowledge, params: PegParams) -> Automaton:

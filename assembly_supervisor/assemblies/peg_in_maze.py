@@ -1,0 +1,405 @@
+"""The peg-in-maze automaton (thesis 5.6, Fig. 5.6.2).
+
+Rotational search, layer identification, backtracking, giving up.
+
+The supervisor knows what the thesis' controller knew: the first hole, the container, the
+layer thickness, that layers 1 and 6 are C; never the configuration. It tracks the depth from
+the peg's height (the layer tops are known: depth j = the key level with layer j, the tip on
+layer j + 1) and remembers, per depth, the key directions searched and, per layer, the type it
+identified. States:
+- APPROACH (over the first hole), then SEARCH: search initialization (to the first hole, or
+  the known centre below it) and a spiral search whose yaw sweeps a few degrees around the
+  key's direction (near 0 or 180 deg, as the thesis tracked it); "found hole" -> MOVE.
+- MOVE: press down; "contacted layer" -> SEARCH at the new depth (ACCEPT past layer 6;
+  back to the same search when the peg did not go down a layer: a false "found hole").
+- a search exhausted -> DECIDE at depth j (thesis 5.6.3): layer j C -> TURN the key around and
+  search again; SS -> NO_SOLUTION; DS -> look at layer j - 1: RAISE the peg level with it
+  (a backtrack); C -> TURN there, MOVE down and search again; SS -> NO_SOLUTION.
+  An unknown layer is identified first (IDENTIFY, thesis 5.6.2.2), only when the decision
+  needs it (the thesis identified layers 2-4 on the way down).
+- IDENTIFY: the peg lifted level with the layer and shifted away from its key (thesis), the
+  key turned clockwise until the z moment stays above a threshold (no stop within
+  identify_range_rad -> C), then counter-clockwise to the other stop; the angle between the
+  stops -> SS (narrow) or DS (wide); then back to the key's direction.
+"""
+
+from dataclasses import dataclass, fields
+import math
+
+from adept_common.params import param, ParamError
+from adept_sim.fixtures.layers import LAYER_THICKNESS_M, PEG_DIAMETER_M
+from assembly_supervisor.assemblies.layers import PegKnowledge
+from assembly_supervisor.automaton import Automaton, on_status, State, Transition
+from assembly_supervisor.behaviours import (Approach, GoTo, Move, SpiralPath, Turn,
+                                            YawSweptSearch)
+from assembly_supervisor.spec import AssemblyParams, AssemblySpec, settings_with
+
+LAYERS = 6
+KNOWN_C = (1, LAYERS)              # the thesis' constraint: top and bottom layers are C
+SLOTTED_CLEARANCE_M = (0.058 - PEG_DIAMETER_M) / 2
+OUTCOMES = ('assembled', 'no_solution', 'aborted', 'failed')
+MAX_FORCE_N = 100.0
+MAX_SPEED_M_S = 0.2
+
+
+@dataclass(frozen=True)
+class MazeParams(AssemblyParams):
+    """Thresholds, forces, speeds and angles of the peg-in-maze automaton (SI units)."""
+
+    search_force_n: float = 20.0
+    move_force_n: float = 30.0
+    press_established_n: float = 15.0
+    found_hole_force_n: float = param(5.0, '"found hole": Fz below this (N)')
+    found_hole_time_s: float = 0.010
+    drop_detect_m: float = param(0.003, '"found hole" also on a fall of this much below the '
+                                 'searched surface (m)')
+    contact_force_n: float = param(24.0, '"contacted layer": Fz above this (N)')
+    approach_clearance_m: float = 0.010
+    approach_speed_m_s: float = 0.05
+    init_speed_m_s: float = 0.02
+    search_range_m: float = param(0.060, 'radius of the spiral search (m)')
+    spiral_pitch_m: float = param(0.0056, "spiral pitch (m): 1.6 x the 58 mm holes' "
+                                  'clearance')
+    spiral_speed_m_s: float = param(0.021, 'speed along the spiral (m/s)')
+    search_yaw_amplitude_rad: float = param(math.radians(4.0), 'rotational search: the yaw '
+                                            "sweep's half width around the key direction")
+    search_yaw_rate_rad_s: float = param(0.4, 'rotational search: yaw sweep rate')
+    turn_rate_rad_s: float = param(0.6, 'turning the key around (180 deg)')
+    identify_rate_rad_s: float = param(0.3, 'layer identification: turning rate')
+    identify_range_rad: float = param(math.radians(100.0), 'layer identification: no stop '
+                                      'within this turn -> C')
+    stop_moment_nm: float = param(0.35, 'layer identification: a stop is the z moment above '
+                                  'this ...')
+    stop_time_s: float = param(0.05, '... for this long (a brush of the rim is shorter)')
+    ss_max_width_rad: float = param(math.radians(30.0), 'stops closer than this: SS, else DS')
+    identify_lift_m: float = param(0.0015, 'the tip this far above the layer below while '
+                                   'turning (the key stays inside its layer)')
+    identify_shift_m: float = param(0.002, 'before identifying, the peg shifted this far '
+                                    'away from its key (thesis: no false contact with the rim)')
+    xy_max_distance_m: float = param(0.02, 'the x-y attractor at most this far from the '
+                                     'robot (m): caps the pull of a search')
+    xy_max_force_n: float = param(40.0, 'the x-y virtual force at most this (N): a key caught '
+                                  'in a slot with the stack against a wall is not forced')
+    move_timeout_s: float = 20.0
+    search_timeout_s: float = 300.0
+    total_timeout_s: float = 1200.0
+
+    @classmethod
+    def label(cls) -> str:
+        """How errors name this set."""
+        return 'peg-in-maze'
+
+    def validate(self) -> None:
+        """Every number positive and finite, forces and speeds bounded, thresholds sane."""
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, str):
+                continue
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ParamError(f'{f.name} must be a positive number, got {value!r}')
+            if f.name.startswith('max_'):
+                continue
+            if f.name.endswith('_n') and value > MAX_FORCE_N:
+                raise ParamError(f'{f.name} must be at most {MAX_FORCE_N:g} N, got {value!r}')
+            if f.name.endswith('_m_s') and value > MAX_SPEED_M_S:
+                raise ParamError(f'{f.name} must be at most {MAX_SPEED_M_S:g} m/s, got '
+                                 f'{value!r}')
+        if self.found_hole_force_n >= self.press_established_n:
+            raise ParamError('found_hole_force_n must be below press_established_n')
+        if self.press_established_n > self.search_force_n:
+            raise ParamError('press_established_n must not exceed search_force_n')
+        if self.contact_force_n > self.move_force_n:
+            raise ParamError('contact_force_n must not exceed move_force_n')
+        if self.identify_range_rad >= math.pi:
+            raise ParamError('identify_range_rad must be below pi (a half turn)')
+        if self.ss_max_width_rad >= self.identify_range_rad:
+            raise ParamError('ss_max_width_rad must be below identify_range_rad')
+        if self.identify_lift_m >= LAYER_THICKNESS_M - 0.009:
+            raise ParamError('identify_lift_m must keep the 9 mm key inside its 11 mm layer')
+
+
+def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
+    """Build the peg-in-maze automaton (six layers)."""
+    p = params
+    top = knowledge.layer1_top_z
+    thickness = LAYER_THICKNESS_M
+
+    def depth_of(z):                  # layers the tip is below the top of: 0..6
+        return int(round(min(max((top - z) / thickness, 0.0), LAYERS)))
+
+    def level_z(depth):               # tip level with the bottom of layer `depth`
+        return top - depth * thickness
+
+    def key_yaw(ctx):
+        return ctx.memory['key_yaw']
+
+    def key_sign(ctx):               # +1: the key along +x, -1: along -x
+        return 1 if math.cos(ctx.memory['key_yaw']) > 0 else -1
+
+    # --- behaviours --------------------------------------------------------------------
+    approach = Approach(lambda ctx: (*knowledge.approach,
+                                     top + p.approach_clearance_m, 0.0),
+                        speed_m_s=p.approach_speed_m_s)
+
+    def init_target(ctx):
+        variables = ctx.memory.get('search')
+        if variables is None:
+            centre = knowledge.first_hole if ctx.memory['depth'] == 0 else knowledge.centre
+            ctx.memory['search'] = {'centre': tuple(centre), 's': 0.0}
+            return centre
+        return search.current_point(ctx)
+
+    init = GoTo(init_target, speed_m_s=p.init_speed_m_s, force_n=p.search_force_n,
+                established_n=p.press_established_n, low_n=p.found_hole_force_n)
+    search = YawSweptSearch(lambda ctx: SpiralPath(p.spiral_pitch_m, p.search_range_m),
+                            yaw_for=key_yaw, amplitude_rad=p.search_yaw_amplitude_rad,
+                            rate_rad_s=p.search_yaw_rate_rad_s, speed_m_s=p.spiral_speed_m_s,
+                            force_n=p.search_force_n, established_n=p.press_established_n,
+                            low_n=p.found_hole_force_n)
+    move = Move(p.move_force_n)
+
+    def turn_target(ctx):            # the key around, clockwise
+        return ctx.memory['key_yaw'] - math.pi
+
+    def hold_level(ctx):
+        return level_z(ctx.memory['depth']) + p.identify_lift_m
+
+    turn = Turn(turn_target, rate_rad_s=p.turn_rate_rad_s, z_for=hold_level,
+                moment_limit_nm=2.5, stop_s=0.2)
+    raise_up = Approach(lambda ctx: (*ctx.sense.pose[:2],
+                                     level_z(ctx.memory['depth']) + p.identify_lift_m,
+                                     ctx.memory['key_yaw']), speed_m_s=p.init_speed_m_s)
+
+    def shifted(ctx):                # level with the layer, shifted away from the key
+        x, y = ctx.sense.pose[:2]
+        away = -key_sign(ctx) * p.identify_shift_m
+        return (x + away, y, level_z(ctx.memory['identifying']) + p.identify_lift_m,
+                ctx.memory['key_yaw'])
+
+    level = Approach(shifted, speed_m_s=p.init_speed_m_s)
+    ident_z = (lambda ctx: level_z(ctx.memory['identifying']) + p.identify_lift_m)
+    clockwise = Turn(lambda ctx: key_yaw(ctx) - p.identify_range_rad,
+                     rate_rad_s=p.identify_rate_rad_s, z_for=ident_z,
+                     moment_limit_nm=p.stop_moment_nm, stop_s=p.stop_time_s)
+    counter = Turn(lambda ctx: key_yaw(ctx) + p.identify_range_rad,
+                   rate_rad_s=p.identify_rate_rad_s, z_for=ident_z,
+                   moment_limit_nm=p.stop_moment_nm, stop_s=p.stop_time_s)
+    back = Turn(key_yaw, rate_rad_s=p.identify_rate_rad_s, z_for=ident_z,
+                moment_limit_nm=4.0, stop_s=0.5)
+
+    # --- memory, guards and decisions ------------------------------------------------------
+    def start(ctx):
+        ctx.memory.update(depth=0, key_yaw=0.0, search=None, types={}, tried={},
+                          identifications=[], turns=0, backtracks=0, false_events=0,
+                          plan=None, identifying=None, reason='')
+
+    def found_hole(ctx):
+        dropped = ctx.z < ctx.memory['surface_z'] - p.drop_detect_m
+        return ctx.behaviour.lost_contact_for(ctx) >= p.found_hole_time_s or dropped
+
+    def contacted(ctx):
+        return ctx.fz > p.contact_force_n
+
+    def on_contact(ctx):
+        depth = depth_of(ctx.z)
+        if depth > ctx.memory['depth']:
+            ctx.memory['depth'] = depth
+            ctx.memory['search'] = None           # a new layer: a fresh search
+        else:
+            ctx.memory['false_events'] += 1       # not one layer down: search on
+
+    def after_contact(ctx):
+        return 'ACCEPT' if ctx.memory['depth'] >= LAYERS else 'SEARCH'
+
+    def layer_type(ctx, layer):
+        if layer in KNOWN_C:
+            return 'C'
+        return ctx.memory['types'].get(layer)
+
+    def decide(ctx):
+        """Choose the next state: thesis 5.6.3's decision tree on the key's layer (and above)."""
+        depth = ctx.memory['depth']
+        sign = key_sign(ctx)
+        tried = ctx.memory['tried'].setdefault(str(depth), [])
+        if sign not in tried:
+            tried.append(sign)
+        if depth == 0:
+            ctx.memory['reason'] = 'no hole found on layer 1'
+            return 'FAILED'
+        here = layer_type(ctx, depth)
+        if here is None:
+            ctx.memory['identifying'] = depth
+            return 'IDENTIFY'
+        if here == 'C':
+            if len(tried) == 2:
+                ctx.memory['reason'] = (f'no hole found on layer {depth + 1} with the key '
+                                        'either way')
+                return 'FAILED'
+            ctx.memory['plan'] = 'turn'
+            return 'TURN'
+        if here == 'SS':
+            ctx.memory['reason'] = (
+                f'no solution: layer {depth + 1} does not take the key pointing '
+                f"{'+x' if sign > 0 else '-x'}, and layer {depth} (SS) holds it that way")
+            return 'NO_SOLUTION'
+        above = layer_type(ctx, depth - 1) if depth > 1 else 'C'
+        if above is None:
+            ctx.memory['identifying'] = depth - 1
+            ctx.memory['backtracks'] += 1
+            return 'IDENTIFY'
+        if above == 'C':                          # back up level with it, then turn
+            ctx.memory['backtracks'] += 1
+            ctx.memory['depth'] = depth - 1
+            ctx.memory['plan'] = 'turn_and_return'
+            return 'RAISE'
+        if above == 'SS':
+            ctx.memory['reason'] = (
+                f'no solution: layer {depth + 1} does not take the key pointing '
+                f"{'+x' if sign > 0 else '-x'}; layer {depth} (DS) cannot turn it around and "
+                f'layer {depth - 1} (SS) holds it that way')
+            return 'NO_SOLUTION'
+        ctx.memory['reason'] = f'layers {depth - 1} and {depth} both identified as DS'
+        return 'FAILED'
+
+    def after_identified(ctx):
+        """Back from IDENTIFY: at the identified layer's level; decide from there."""
+        layer = ctx.memory['identifying']
+        ctx.memory['identifying'] = None
+        kind = ctx.memory['types'][layer]
+        if layer == ctx.memory['depth']:
+            return decide(ctx)
+        # The layer above the DS one: the peg is level with it now.
+        ctx.memory['depth'] = layer
+        if kind == 'C':
+            ctx.memory['plan'] = 'turn_and_return'
+            return 'TURN'
+        return decide_above(ctx, layer, kind)
+
+    def decide_above(ctx, layer, kind):
+        sign = key_sign(ctx)
+        if kind == 'SS':
+            ctx.memory['reason'] = (
+                f'no solution: layer {layer + 2} does not take the key pointing '
+                f"{'+x' if sign > 0 else '-x'}; layer {layer + 1} (DS) cannot turn it around "
+                f'and layer {layer} (SS) holds it that way')
+            return 'NO_SOLUTION'
+        ctx.memory['reason'] = f'layers {layer} and {layer + 1} both identified as DS'
+        return 'FAILED'
+
+    def on_turned(ctx):
+        ctx.memory['key_yaw'] -= math.pi
+        ctx.memory['turns'] += 1
+        ctx.memory['search'] = None
+
+    def turn_blocked(ctx):
+        ctx.memory['reason'] = (f'the key would not turn around in layer '
+                                f"{ctx.memory['depth']} (identified C)")
+
+    def after_turn(ctx):
+        plan, ctx.memory['plan'] = ctx.memory['plan'], None
+        return 'MOVE' if plan == 'turn_and_return' else 'SEARCH'
+
+    def identified(kind):
+        def action(ctx):
+            layer = ctx.memory['identifying']
+            first = ctx.memory.pop('first_stop', None)
+            width = None
+            if kind is None:                       # two stops: their angle
+                width = abs(ctx.memory['stop_yaw'] - first)
+                found = 'SS' if width < p.ss_max_width_rad else 'DS'
+            else:
+                found = kind
+            ctx.memory['types'][layer] = found
+            ctx.memory['identifications'].append(
+                {'layer': layer, 'type': found,
+                 'width_deg': None if width is None else round(math.degrees(width), 1)})
+        return action
+
+    def note_first_stop(ctx):
+        ctx.memory['first_stop'] = ctx.memory['stop_yaw']
+
+    def values(ctx):
+        return {'depth': ctx.memory.get('depth'), 'z': round(ctx.z, 5),
+                'key_yaw_deg': round(math.degrees(ctx.memory.get('key_yaw', 0.0)), 1)}
+
+    decisions = ('TURN', 'NO_SOLUTION', 'FAILED', 'IDENTIFY', 'RAISE')
+    found = Transition('found hole', found_hole, ('MOVE',), values=values)
+    identify_states = [
+        State('level', level, transitions=[on_status('arrived', ('clockwise',))]),
+        State('clockwise', clockwise, transitions=[
+            on_status('blocked', ('counter_clockwise',), event='stop', action=note_first_stop),
+            on_status('arrived', decisions, event='no stop: C', action=identified('C'),
+                      choose=after_identified, values=values)]),
+        State('counter_clockwise', counter, transitions=[
+            on_status('blocked', ('back',), event='stop', action=identified(None)),
+            # Past the first stop by more than a slot allows: that stop was false.
+            on_status('arrived', ('back',), event='one stop only: C',
+                      action=identified('C'))]),
+        State('back', back, transitions=[
+            on_status('arrived', decisions, event='identified', choose=after_identified,
+                      values=values),
+            on_status('blocked', decisions, event='identified', choose=after_identified,
+                      values=values)])]
+    states = [
+        State('APPROACH', approach, on_enter=start, timeout_s=p.move_timeout_s,
+              transitions=[on_status('arrived', ('MOVE',))]),
+        State('SEARCH', timeout_s=p.search_timeout_s,
+              on_enter=lambda ctx: ctx.memory.update(surface_z=ctx.z), substates=[
+                  State('search_initialization', init, transitions=[
+                      found, on_status('arrived', ('search',))]),
+                  State('search', search, transitions=[
+                      found, on_status('exhausted', decisions, event='search exhausted',
+                                       choose=decide, values=values)])]),
+        State('MOVE', move, timeout_s=p.move_timeout_s, transitions=[
+            Transition('contacted layer', contacted, ('SEARCH', 'ACCEPT'), action=on_contact,
+                       choose=after_contact, values=values)]),
+        State('TURN', turn, timeout_s=p.move_timeout_s, transitions=[
+            on_status('arrived', ('SEARCH', 'MOVE'), event='turned around', action=on_turned,
+                      choose=after_turn, values=values),
+            on_status('blocked', ('FAILED',), event='turn blocked',
+                      action=turn_blocked)]),
+        State('RAISE', raise_up, timeout_s=p.move_timeout_s, transitions=[
+            on_status('arrived', ('TURN',), event='level with the layer above',
+                      values=values)]),
+        State('IDENTIFY', timeout_s=p.move_timeout_s, substates=identify_states),
+        State('ACCEPT', outcome='assembled'),
+        State('NO_SOLUTION', outcome='no_solution'),
+        State('FAILED', outcome='failed'),
+    ]
+    return Automaton('peg_in_maze', states, 'APPROACH', OUTCOMES, timeout_s=p.total_timeout_s)
+
+
+def maze_figures(automaton: Automaton) -> dict:
+    """Layers identified (type per layer), identifications, backtracks, turns, false events."""
+    memory = automaton.memory
+    types = memory.get('types', {})
+    return {'layers_identified': {str(k): v for k, v in sorted(types.items())},
+            'identifications': list(memory.get('identifications', [])),
+            'backtracks': int(memory.get('backtracks', 0)),
+            'turns': int(memory.get('turns', 0)),
+            'depth_reached': memory.get('depth'),
+            'false_events_recovered': int(memory.get('false_events', 0)),
+            'search_time_s': round(automaton.time_in.get('SEARCH', 0.0), 3),
+            'identify_time_s': round(automaton.time_in.get('IDENTIFY', 0.0), 3)}
+
+
+def controller_settings(params: MazeParams) -> dict:
+    """Return the default gains with the x-y attractor distance and force capped.
+
+    The yaw spring stays 5 N m/rad (the key's stops read as z moments). xy_max_distance_m
+    and xy_max_force_n cap the pull of a search path beyond where the stack lets the peg go
+    (with the defaults, 0.05 m and 100 N, a stack against the container walls with the key
+    in a slot tripped the break-away: 271 N for a step).
+    """
+    d, f = params.xy_max_distance_m, params.xy_max_force_n
+    return settings_with(max_distance=[d, d, 0.05, 0.5], max_wrench=[f, f, 150.0, 4.0])
+
+
+def build(task, params: MazeParams) -> Automaton:
+    """Build the automaton of a PegInMazeTask: from its layout only, never its layer types."""
+    return maze_automaton(PegKnowledge.from_task(task.layout, known_centre=True), params)
+
+
+ASSEMBLY = AssemblySpec(name='peg_in_maze', params=MazeParams, build=build,
+                        figures=maze_figures, controller_settings=controller_settings,
+                        description='peg-in-maze (thesis 5.6)')

@@ -1,0 +1,101 @@
+"""Peg-in-maze verdicts (thesis 5.6): the supervisor against the oracle, offline, noise on.
+
+For each configuration (all 48 unless --configurations or --every pick some) one trial per
+seed (--seeds, default one seed per configuration, drawn from --seed-base): the outcome
+against the oracle's verdict (assemble every solvable configuration, give up on every futile
+one), the layer identifications against the true types, and the time of the thesis'
+backtracking configuration C,SS+,C,DS,SS-,C over --thesis-seeds seeds (target <= 180 s of
+sim time; the thesis: 6-7 minutes). Prints the confusion table, the identification accuracy,
+per-trial rows, then one JSON line.
+"""
+
+import argparse
+from concurrent.futures import ProcessPoolExecutor
+import json
+import os
+import statistics
+import sys
+import time
+
+THESIS_CASE = 'C,SS+,C,DS,SS-,C'
+
+
+def trial(args) -> dict:
+    """One offline trial: its result and the truth it is judged against."""
+    from adept_sim.fixtures.peg_in_maze import oracle, parse_configuration
+    from assembly_rigs.trial import run_offline
+    configuration, seed = args
+    result, _ = run_offline('peg_in_maze', seed, {'configuration': configuration})
+    truth = {i: str(layer.kind) for i, layer in
+             enumerate(parse_configuration(configuration), start=1)}
+    return {'configuration': configuration, 'seed': seed,
+            'solvable': oracle(configuration)['solvable'], 'outcome': result['outcome'],
+            'reason': result['reason'], 'time_s': result['total_time_s'],
+            'wall_s': result.get('wall_time_s'), 'figures': result['figures'],
+            'truth': truth}
+
+
+def main(argv=None) -> int:
+    """Run the trials and print the tables."""
+    from adept_sim.fixtures.peg_in_maze import all_configurations
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--configurations', nargs='*', help='instead of all 48')
+    parser.add_argument('--every', type=int, default=1, help='every Nth of the 48')
+    parser.add_argument('--seed-base', type=int, default=5000)
+    parser.add_argument('--thesis-seeds', type=int, default=5)
+    parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
+    args = parser.parse_args(argv)
+    configurations = args.configurations or all_configurations()[::args.every]
+    jobs = [(c, args.seed_base + k) for k, c in enumerate(configurations)]
+    jobs += [(THESIS_CASE, args.seed_base + 1000 + k) for k in range(args.thesis_seeds)]
+    start = time.monotonic()
+    with ProcessPoolExecutor(args.workers) as pool:
+        results = list(pool.map(trial, jobs))
+    wall = time.monotonic() - start
+    verdicts = results[:len(configurations)]
+    thesis = results[len(configurations):]
+    print(f"{'configuration':<20}{'seed':>6}{'oracle':>10}{'outcome':>13}{'sim s':>8}"
+          f"{'turns':>6}{'back':>5}  identified (true)")
+    for r in results:
+        f = r['figures']
+        ids = ', '.join(f"{i['layer']}:{i['type']}({r['truth'][i['layer']]})"
+                        for i in f.get('identifications', []))
+        print(f"{r['configuration']:<20}{r['seed']:>6}"
+              f"{'solvable' if r['solvable'] else 'futile':>10}{r['outcome']:>13}"
+              f"{r['time_s']:>8.1f}{f.get('turns', 0):>6}{f.get('backtracks', 0):>5}  {ids}")
+    confusion = {}
+    for r in verdicts:
+        key = ('solvable' if r['solvable'] else 'futile', r['outcome'])
+        confusion[key] = confusion.get(key, 0) + 1
+    outcomes = ('assembled', 'no_solution', 'failed', 'aborted')
+    header = 'oracle \\ outcome'
+    print(f'\n{header:<18}' + ''.join(f'{o:>13}' for o in outcomes))
+    for truth in ('solvable', 'futile'):
+        print(f'{truth:<18}' + ''.join(f'{confusion.get((truth, o), 0):>13}'
+                                       for o in outcomes))
+    right = sum(1 for r in verdicts if (r['outcome'] == 'assembled') == r['solvable']
+                and r['outcome'] in ('assembled', 'no_solution'))
+    identifications = [(i['type'], r['truth'][i['layer']]) for r in results
+                       for i in r['figures'].get('identifications', [])]
+    correct = sum(1 for found, true in identifications if found == true)
+    accuracy = correct / len(identifications) if identifications else float('nan')
+    times = [r['time_s'] for r in thesis if r['outcome'] == 'assembled']
+    mean = statistics.mean(times) if times else float('nan')
+    print(f'\nverdicts right: {right}/{len(verdicts)}; identifications right: '
+          f'{correct}/{len(identifications)} ({100 * accuracy:.1f}%, target >= 95%)')
+    print(f'{THESIS_CASE}: {len(times)}/{len(thesis)} assembled, mean {mean:.1f} s of sim '
+          f'time (target <= 180 s; thesis 360-420 s); wall {wall:.0f} s for the bench')
+    figures = {'verdicts_right': right, 'verdicts': len(verdicts),
+               'confusion': {f'{a}/{b}': n for (a, b), n in sorted(confusion.items())},
+               'identifications_right': correct, 'identifications': len(identifications),
+               'identification_accuracy': round(accuracy, 4) if identifications else None,
+               'thesis_case_assembled': len(times), 'thesis_case_trials': len(thesis),
+               'thesis_case_mean_s': round(mean, 1) if times else None,
+               'thesis_case_times_s': [r['time_s'] for r in thesis], 'wall_s': round(wall)}
+    print(json.dumps(figures))
+    sys.stdout.flush()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,203 @@
+"""The peg-in-maze automaton on synthetic traces: identification of each layer type, a
+backtrack-and-turn through a DS layer, giving up, and never reading the configuration.
+
+A kinematic stand-in for the plant: the peg follows the attractor in x, y; its key's yaw
+follows the attractor's yaw unless the layer the key is in stops it (SS: +-2.5 deg around its
+slot, DS: +-32.5 deg around either slot, C: free), and the stop reads as a z moment (the yaw
+spring's 5 N m/rad times the lag); pressed and unsupported it falls; it rests on a layer whose
+hole it is not over, or whose slots do not take the key's direction.
+"""
+
+import math
+
+import numpy as np
+import pytest
+
+from adept_common.params import ParamError
+from adept_sim.fixtures.peg_in_maze import oracle, parse_configuration
+from assembly_supervisor.assemblies.layers import PegKnowledge
+from assembly_supervisor.assemblies.peg_in_maze import (maze_automaton, maze_figures,
+                                                        MazeParams)
+from assembly_supervisor.assembly import AssemblyRun
+from assembly_supervisor.automaton import Command, Sense
+
+pytestmark = pytest.mark.unit
+
+DT = 1e-3
+THICKNESS = 0.011
+TOP = 0.2
+SS_HALF = math.radians(2.5)
+DS_HALF = math.radians(32.5)
+K_YAW = 5.0
+
+
+def angle_off(yaw: float, direction: float) -> float:
+    """Signed angle of yaw from direction, in (-pi, pi]."""
+    return math.remainder(yaw - direction, 2 * math.pi)
+
+
+class KinematicMaze:
+    """A keyed peg over six layers; every hole at `hole` (x, y); clearance 3 mm."""
+
+    def __init__(self, configuration: str, *, hole=(0.0, 0.0), clearance=0.003) -> None:
+        self.layers = parse_configuration(configuration)
+        self.hole = np.array(hole, float)
+        self.clearance = clearance
+        self.tops = [TOP - i * THICKNESS for i in range(len(self.layers))]
+        self.floor = self.tops[-1] - THICKNESS
+        self.xyz = np.array([0.06, 0.0, TOP + 0.02])
+        self.yaw = 0.0
+
+    def key_layer(self) -> int:
+        """The layer (1-based) the key is in, 0 above the stack or on the floor."""
+        for i, top in enumerate(self.tops, start=1):
+            if top - THICKNESS - 1e-9 <= self.xyz[2] < top - 1e-9:
+                return i
+        return 0
+
+    def yaw_window(self, layer: int, yaw: float):
+        """(low, high) of the key's yaw inside a layer, around where it is; None: free."""
+        if layer == 0 or self.layers[layer - 1].kind == 'C':
+            return None
+        kind = self.layers[layer - 1]
+        half = SS_HALF if kind.kind == 'SS' else DS_HALF
+        centre = 0.0 if math.cos(yaw) > 0 else math.pi
+        if kind.kind == 'SS':
+            centre = 0.0 if kind.direction > 0 else math.pi
+        base = yaw - angle_off(yaw, centre)
+        return base - half, base + half
+
+    def admits(self, layer: int, yaw: float) -> bool:
+        kind = self.layers[layer - 1]
+        if kind.kind == 'C':
+            return True
+        if kind.kind == 'SS':
+            return abs(angle_off(yaw, 0.0 if kind.direction > 0 else math.pi)) < SS_HALF
+        return min(abs(angle_off(yaw, 0.0)), abs(angle_off(yaw, math.pi))) < DS_HALF
+
+    def support(self) -> float:
+        over = np.linalg.norm(self.xyz[:2] - self.hole) <= self.clearance
+        for i, top in enumerate(self.tops, start=1):
+            if self.xyz[2] >= top - 1e-9 and not (over and self.admits(i, self.yaw)):
+                return top
+        return self.floor
+
+    def step(self, t: float, command: Command) -> Sense:
+        self.xyz[:2] = command.pose[:2]
+        window = self.yaw_window(self.key_layer(), self.yaw)
+        target = float(command.pose[3])
+        self.yaw = target if window is None else min(max(target, window[0]), window[1])
+        mz = -K_YAW * (target - self.yaw)
+        fz = 0.0
+        if math.isfinite(command.force[2]):
+            support = self.support()
+            if self.xyz[2] > support + 1e-9:
+                self.xyz[2] = max(support, self.xyz[2] - 0.05 * DT)
+            else:
+                self.xyz[2] = support
+                fz = -command.force[2]
+        else:
+            self.xyz[2] = max(self.support(), float(command.pose[2]))
+        return Sense(t=t, pose=np.array([*self.xyz, self.yaw]),
+                     wrench=np.array([0.0, 0.0, fz, mz]))
+
+
+FAST = dict(spiral_speed_m_s=0.03, search_range_m=0.01, spiral_pitch_m=0.002,
+            approach_speed_m_s=0.2, init_speed_m_s=0.05, turn_rate_rad_s=2.0,
+            identify_rate_rad_s=1.0)
+
+
+def run_maze(configuration: str, seconds: float = 600.0, **values):
+    peg = KinematicMaze(configuration)
+    knowledge = PegKnowledge(layers=6, first_hole=(0.0, 0.0), approach=(0.06, 0.0),
+                             layer1_top_z=TOP, clearances=(0.003,) * 6, centre=(0.0, 0.0))
+    automaton = maze_automaton(knowledge, MazeParams.create(**dict(FAST, **values)))
+    run = AssemblyRun(automaton, task='peg_in_maze', seed=0, controller='test', strategy='',
+                      figures=maze_figures)
+    sense = peg.step(0.0, Command(pose=np.array([*peg.xyz, 0.0])))
+    run.start(sense)
+    records, t = [], 0.0
+    while not run.finished and t < seconds:
+        command, new = run.tick(sense)
+        records.extend(new)
+        t += DT
+        sense = peg.step(t, command)
+    return run, records
+
+
+def test_a_maze_without_detours_is_assembled_without_identifying():
+    run, _ = run_maze('C,SS+,SS+,DS,C,C')
+    result = run.result()
+    assert result['outcome'] == 'assembled', result
+    assert result['figures']['turns'] == 0 and result['figures']['identifications'] == []
+
+
+def test_the_thesis_case_backtracks_through_the_ds_layer_and_turns_in_the_c_above():
+    run, records = run_maze('C,SS+,C,DS,SS-,C')
+    result = run.result()
+    figures = result['figures']
+    assert result['outcome'] == 'assembled', result
+    # The search below the DS layer failed with the key along +x: layer 4 identified (DS),
+    # layer 3 identified (C) one layer up, the key turned there, then down through 4 and 5.
+    assert figures['layers_identified'] == {'3': 'C', '4': 'DS'}
+    assert figures['backtracks'] == 1 and figures['turns'] == 1
+    ds = [i for i in figures['identifications'] if i['type'] == 'DS'][0]
+    assert 50 <= ds['width_deg'] <= 70              # two stops ~65 deg apart
+    events = [r.event for r in records]
+    assert events.count('level with the layer above') == 0     # identifying 3 raised it
+    assert events.count('turned around') == 1
+
+
+@pytest.mark.parametrize('configuration, layer, kind', [
+    ('C,SS+,DS,SS-,C,C', '3', 'DS'),     # under the DS layer an SS the other way; SS above
+    ('C,C,SS+,SS-,DS,C', '3', 'SS'),     # two SS the opposite ways, one on the other
+])
+def test_a_futile_configuration_is_given_up_naming_the_layers(configuration, layer, kind):
+    assert not oracle(configuration)['solvable']
+    run, _ = run_maze(configuration)
+    result = run.result()
+    assert result['outcome'] == 'no_solution', result
+    assert result['reason'].startswith('no solution: layer')
+    assert result['figures']['layers_identified'][layer] == kind
+
+
+@pytest.mark.parametrize('configuration, outcome, expected', [
+    # key +x refused by layer 5 (SS-): layer 4 DS (wide stops), layer 3 C (no stop)
+    ('C,C,SS+,DS,SS-,C', 'no_solution', [(4, 'DS', 65.0), (3, 'SS', 5.0)]),
+    ('C,SS-,C,DS,SS+,C', 'assembled', [(4, 'DS', 65.0), (3, 'C', None)]),
+    ('C,C,SS+,SS-,DS,C', 'no_solution', [(3, 'SS', 5.0)]),
+    ('C,SS+,C,SS-,DS,C', 'assembled', [(3, 'C', None)]),
+])
+def test_identification_tells_each_layer_type_by_its_stops(configuration, outcome, expected):
+    run, _ = run_maze(configuration)
+    result = run.result()
+    assert result['outcome'] == outcome, result
+    found = [(i['layer'], i['type'], i['width_deg']) for i in
+             result['figures']['identifications']]
+    assert [f[:2] for f in found] == [e[:2] for e in expected]
+    for (_, _, width), (_, _, want) in zip(found, expected):
+        assert (width is None) == (want is None)
+        if want is not None:
+            assert width == pytest.approx(want, abs=2.0)
+
+
+def test_the_automaton_is_built_from_the_layout_never_the_configuration():
+    from types import SimpleNamespace
+    from adept_sim.fixtures.peg_in_maze import maze_task
+    from assembly_supervisor.assemblies.peg_in_maze import build
+    task = maze_task(7, 'C,SS+,C,DS,SS-,C')
+    # Only the layout (no configuration to read): the same automaton is built.
+    automaton = build(SimpleNamespace(layout=task.layout), MazeParams.create())
+    assert sorted(automaton.states) == sorted(build(task, MazeParams.create()).states)
+
+
+@pytest.mark.parametrize('values, message', [
+    (dict(identify_range_rad=4.0), 'below pi'),
+    (dict(ss_max_width_rad=2.0), 'below identify_range_rad'),
+    (dict(identify_lift_m=0.003), 'inside its 11 mm layer'),
+    (dict(search_force_n=150.0), 'at most 100 N'),
+    (dict(turn_rate_rad_s=-1.0), 'positive number'),
+])
+def test_parameters_are_validated(values, message):
+    with pytest.raises(ParamError, match=message):
+        MazeParams.create(**values)
