@@ -46,6 +46,7 @@ bench: install
 	$(BIN)/python bench/peg_in_hole.py
 	$(BIN)/python bench/recorder.py
 	$(BIN)/python bench/thesis_tables.py
+	$(BIN)/python bench/maze_verdicts.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache

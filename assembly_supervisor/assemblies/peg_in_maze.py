@@ -57,9 +57,11 @@ class MazeParams(AssemblyParams):
     approach_clearance_m: float = 0.010
     approach_speed_m_s: float = 0.05
     init_speed_m_s: float = 0.02
-    search_range_m: float = param(0.060, 'radius of the spiral search (m)')
-    spiral_pitch_m: float = param(0.0056, "spiral pitch (m): 1.6 x the 58 mm holes' "
-                                  'clearance')
+    search_range_m: float = param(0.045, 'radius of the spiral search around where the '
+                                  'peg landed (m): the 30 mm of play, diagonally')
+    spiral_pitch_m: float = param(0.003, 'spiral pitch (m): the width of the band where the '
+                                  'key enters a 16 mm slot (a 5.6 mm pitch missed 3 of 12 '
+                                  'SS slots)')
     spiral_speed_m_s: float = param(0.021, 'speed along the spiral (m/s)')
     search_yaw_amplitude_rad: float = param(math.radians(4.0), 'rotational search: the yaw '
                                             "sweep's half width around the key direction")
@@ -78,6 +80,9 @@ class MazeParams(AssemblyParams):
                                     'away from its key (thesis: no false contact with the rim)')
     xy_max_distance_m: float = param(0.02, 'the x-y attractor at most this far from the '
                                      'robot (m): caps the pull of a search')
+    turn_shift_m: float = param(0.003, 'a turn blocked in a C layer: the peg shifted this far '
+                                'away from where the key hit the rim (m), then turning on')
+    turn_shifts: int = param(6, 'at most this many shifts per turn', low=1, high=50)
     xy_max_force_n: float = param(40.0, 'the x-y virtual force at most this (N): a key caught '
                                   'in a slot with the stack against a wall is not forced')
     move_timeout_s: float = 20.0
@@ -144,7 +149,11 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
     def init_target(ctx):
         variables = ctx.memory.get('search')
         if variables is None:
-            centre = knowledge.first_hole if ctx.memory['depth'] == 0 else knowledge.centre
+            # Below layer 1: around where the peg landed. The layers it is in slide 30 mm
+            # at most, so every reachable point lies within search_range_m of it.
+            depth = ctx.memory['depth']
+            landed = ctx.memory['landed'].setdefault(depth, tuple(ctx.sense.pose[:2]))
+            centre = knowledge.first_hole if depth == 0 else landed
             ctx.memory['search'] = {'centre': tuple(centre), 's': 0.0}
             return centre
         return search.current_point(ctx)
@@ -166,12 +175,22 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
 
     turn = Turn(turn_target, rate_rad_s=p.turn_rate_rad_s, z_for=hold_level,
                 moment_limit_nm=2.5, stop_s=0.2)
+
+    def shifted_from_rim(ctx):
+        yaw = ctx.memory['stop_yaw']
+        x, y = ctx.sense.pose[:2]
+        return (x - p.turn_shift_m * math.cos(yaw), y - p.turn_shift_m * math.sin(yaw),
+                hold_level(ctx), yaw)
+
+    shift = Approach(shifted_from_rim, speed_m_s=p.init_speed_m_s)
     raise_up = Approach(lambda ctx: (*ctx.sense.pose[:2],
                                      level_z(ctx.memory['depth']) + p.identify_lift_m,
                                      ctx.memory['key_yaw']), speed_m_s=p.init_speed_m_s)
 
-    def shifted(ctx):                # level with the layer, shifted away from the key
-        x, y = ctx.sense.pose[:2]
+    def shifted(ctx):
+        # Level with the layer, back where the peg landed at this depth (thesis: to the
+        # centre first, not stuck against a rim), shifted away from the key.
+        x, y = ctx.memory['landed'].get(ctx.memory['depth'], tuple(ctx.sense.pose[:2]))
         away = -key_sign(ctx) * p.identify_shift_m
         return (x + away, y, level_z(ctx.memory['identifying']) + p.identify_lift_m,
                 ctx.memory['key_yaw'])
@@ -189,7 +208,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
 
     # --- memory, guards and decisions ------------------------------------------------------
     def start(ctx):
-        ctx.memory.update(depth=0, key_yaw=0.0, search=None, types={}, tried={},
+        ctx.memory.update(depth=0, key_yaw=0.0, search=None, types={}, tried={}, landed={},
                           identifications=[], turns=0, backtracks=0, false_events=0,
                           plan=None, identifying=None, reason='')
 
@@ -204,7 +223,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         depth = depth_of(ctx.z)
         if depth > ctx.memory['depth']:
             ctx.memory['depth'] = depth
-            ctx.memory['search'] = None           # a new layer: a fresh search
+            ctx.memory['search'] = None           # a new layer: a fresh search ...
+            ctx.memory['landed'][depth] = tuple(ctx.sense.pose[:2])   # ... around here
         else:
             ctx.memory['false_events'] += 1       # not one layer down: search on
 
@@ -242,6 +262,10 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
                 f'no solution: layer {depth + 1} does not take the key pointing '
                 f"{'+x' if sign > 0 else '-x'}, and layer {depth} (SS) holds it that way")
             return 'NO_SOLUTION'
+        if len(tried) == 2:
+            ctx.memory['reason'] = (f'no hole found on layer {depth + 1} with the key '
+                                    'either way')
+            return 'FAILED'
         above = layer_type(ctx, depth - 1) if depth > 1 else 'C'
         if above is None:
             ctx.memory['identifying'] = depth - 1
@@ -287,13 +311,23 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         return 'FAILED'
 
     def on_turned(ctx):
+        ctx.memory['turn_blocks'] = 0
         ctx.memory['key_yaw'] -= math.pi
         ctx.memory['turns'] += 1
         ctx.memory['search'] = None
 
     def turn_blocked(ctx):
-        ctx.memory['reason'] = (f'the key would not turn around in layer '
-                                f"{ctx.memory['depth']} (identified C)")
+        ctx.memory['turn_blocks'] = ctx.memory.get('turn_blocks', 0) + 1
+
+    def after_blocked_turn(ctx):
+        # In a C layer the key (34.5 mm) clears the 37 mm rim only with the peg near the
+        # hole's centre: shifted away from where it hit, the turn goes on (beyond the thesis).
+        if ctx.memory['turn_blocks'] > p.turn_shifts:
+            ctx.memory['reason'] = (f'the key would not turn around in layer '
+                                    f"{ctx.memory['depth']} (identified C) after "
+                                    f'{p.turn_shifts} shifts')
+            return 'FAILED'
+        return 'SHIFT'
 
     def after_turn(ctx):
         plan, ctx.memory['plan'] = ctx.memory['plan'], None
@@ -356,8 +390,11 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         State('TURN', turn, timeout_s=p.move_timeout_s, transitions=[
             on_status('arrived', ('SEARCH', 'MOVE'), event='turned around', action=on_turned,
                       choose=after_turn, values=values),
-            on_status('blocked', ('FAILED',), event='turn blocked',
-                      action=turn_blocked)]),
+            on_status('blocked', ('SHIFT', 'FAILED'), event='turn blocked',
+                      action=turn_blocked, choose=after_blocked_turn, values=values)]),
+        State('SHIFT', shift, timeout_s=p.move_timeout_s, transitions=[
+            on_status('arrived', ('TURN',), event='shifted away from the rim',
+                      values=values)]),
         State('RAISE', raise_up, timeout_s=p.move_timeout_s, transitions=[
             on_status('arrived', ('TURN',), event='level with the layer above',
                       values=values)]),
