@@ -63,6 +63,8 @@ def main(argv=None) -> int:
         print(f"{r['configuration']:<20}{r['seed']:>6}"
               f"{'solvable' if r['solvable'] else 'futile':>10}{r['outcome']:>13}"
               f"{r['time_s']:>8.1f}{f.get('turns', 0):>6}{f.get('backtracks', 0):>5}  {ids}")
+        if r['reason']:
+            print(f"{'':<26}{r['reason'][:110]}")
     confusion = {}
     for r in verdicts:
         key = ('solvable' if r['solvable'] else 'futile', r['outcome'])
