@@ -276,14 +276,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             ctx.memory['depth'] = depth - 1
             ctx.memory['plan'] = 'turn_and_return'
             return 'RAISE'
-        if above == 'SS':
-            ctx.memory['reason'] = (
-                f'no solution: layer {depth + 1} does not take the key pointing '
-                f"{'+x' if sign > 0 else '-x'}; layer {depth} (DS) cannot turn it around and "
-                f'layer {depth - 1} (SS) holds it that way')
-            return 'NO_SOLUTION'
-        ctx.memory['reason'] = f'layers {depth - 1} and {depth} both identified as DS'
-        return 'FAILED'
+        return decide_above(ctx, depth - 1, above)
 
     def after_identified(ctx):
         """Back from IDENTIFY: at the identified layer's level; decide from there."""
@@ -300,6 +293,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         return decide_above(ctx, layer, kind)
 
     def decide_above(ctx, layer, kind):
+        # The layer above a DS one is not C: nothing can turn the key.
         sign = key_sign(ctx)
         if kind == 'SS':
             ctx.memory['reason'] = (
