@@ -110,6 +110,60 @@ def motor_correction(desired: np.ndarray, ident: IdentifiedParams) -> np.ndarray
     return np.clip(command, -ident.command_limit, ident.command_limit)
 
 
+def corrected_output(command: np.ndarray, ident: IdentifiedParams) -> np.ndarray:
+    """Actuator efforts the motors give for raw commands, as the corrections model them.
+
+    The inverse of motor_correction (thesis 3.1.3) inside the command limits: what an
+    identification experiment reads from the commands it sent in raw mode.
+    """
+    command = np.asarray(command, dtype=float)
+    dead = np.asarray(ident.dead_band, dtype=float)
+    output = np.sign(command) * np.maximum(np.abs(command) - dead, 0.0)
+    output[2] = command[2] / ident.motor3_scale
+    c4, threshold, offset = command[3], ident.motor4_threshold, ident.motor4_offset
+    if abs(c4) >= threshold - offset:
+        output[3] = c4 + math.copysign(offset, c4)
+    else:
+        output[3] = c4 * threshold / (threshold - offset) if threshold > offset else c4
+    return output
+
+
+@dataclass(frozen=True)
+class RawSettings:
+    """The raw mode's experiment settings (robot identification, thesis ch. 3).
+
+    Actuator-space PD on the servoed actuators (the others get no PD effort), plus a constant
+    effort per actuator, plus a Coulomb feed-forward along the reference velocity's sign, plus
+    a sine of sine_amplitude (rad or m per actuator) at sine_frequency_hz added to the
+    reference. No gravity, friction or motor correction: the command is what is sent.
+    """
+
+    servo: tuple = (True, True, True, True)
+    effort: tuple = (0.0, 0.0, 0.0, 0.0)
+    coulomb_ff: tuple = (0.0, 0.0, 0.0, 0.0)
+    sine_amplitude: tuple = (0.0, 0.0, 0.0, 0.0)
+    sine_frequency_hz: float = 0.0
+
+    @classmethod
+    def create(cls, *, servo=(True,) * 4, effort=(0.0,) * 4, coulomb_ff=(0.0,) * 4,
+               sine_amplitude=(0.0,) * 4, sine_frequency_hz: float = 0.0) -> 'RawSettings':
+        """Validate: four flags, four finite efforts, amplitudes >= 0, 0 <= f <= 50 Hz."""
+        servo = tuple(bool(v) for v in servo)
+        if len(servo) != 4:
+            raise ControlConfigError(f'raw_servo needs 4 values, got {len(servo)}')
+        frequency = float(sine_frequency_hz)
+        if not (math.isfinite(frequency) and 0.0 <= frequency <= 50.0):
+            raise ControlConfigError(f'raw_sine_frequency_hz must be in [0, 50], got '
+                                     f'{sine_frequency_hz}')
+        return cls(servo=servo,
+                   effort=tuple(finite_vector(effort, 4, 'raw_effort')),
+                   coulomb_ff=tuple(finite_vector(coulomb_ff, 4, 'raw_coulomb_ff',
+                                                  minimum=0.0)),
+                   sine_amplitude=tuple(finite_vector(sine_amplitude, 4, 'raw_sine_amplitude',
+                                                      minimum=0.0)),
+                   sine_frequency_hz=frequency)
+
+
 def actuator_command(tau_joint: np.ndarray, coupling: NutAndBolt,
                      ident: IdentifiedParams, *, friction_ff: np.ndarray = None) -> np.ndarray:
     """Motor commands for desired joint efforts: coupling, gravity, friction, corrections."""

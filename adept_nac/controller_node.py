@@ -28,11 +28,16 @@ from adept_common.ros.node import (accept, describe, diagnostic_status, publish_
 from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from adept_common.stamp_sync import StampSync
 from adept_nac.admittance import AdmittanceGains, DEFAULT_ADMITTANCE, ForceOverride
-from adept_nac.control import (ControlConfigError, DEFAULT_PD, IdentifiedParams, PdGains)
+from adept_nac.control import (ControlConfigError, DEFAULT_PD, IdentifiedParams, PdGains,
+                               RawSettings)
 from adept_nac.cycle import ControllerCycle, MODES
 
 GAIN_PARAMETERS = tuple(DEFAULT_PD)
 ADMITTANCE_PARAMETERS = tuple(DEFAULT_ADMITTANCE)
+# Mode raw (robot identification): parameter name -> RawSettings field.
+RAW_PARAMETERS = {'raw_servo': 'servo', 'raw_effort': 'effort', 'raw_coulomb_ff': 'coulomb_ff',
+                  'raw_sine_amplitude': 'sine_amplitude',
+                  'raw_sine_frequency_hz': 'sine_frequency_hz'}
 
 
 class ControllerNode(Node):
@@ -47,6 +52,11 @@ class ControllerNode(Node):
         for name, value in DEFAULT_ADMITTANCE.items():
             p(name, value, describe(f'nac/ifc: {name} (x, y, z, yaw; 4 values or 16 for '
                                     '4x4 matrices; SI units)'))
+        raw = RawSettings()
+        for name, field in RAW_PARAMETERS.items():
+            value = getattr(raw, field)
+            p(name, list(value) if isinstance(value, tuple) else value,
+              describe(f'raw: {field} (per actuator motor1..motor4 where 4 values; SI units)'))
         p('dt_s', 0.001, describe('control period (s)', read_only=True, low=1e-4, high=0.01))
         p('identified_file', 'config/identified.yaml',
           describe("the controller's robot parameters", read_only=True))
@@ -64,6 +74,7 @@ class ControllerNode(Node):
             model, IdentifiedParams.load(resolve(self.get_parameter('identified_file').value)),
             pd_gains=self._gains_from({}), admittance_gains=self._admittance_from({}),
             dt_s=self.get_parameter('dt_s').value, mode=mode)
+        self.cycle.request_raw(self._raw_from({}))
         try:
             initial = list(self.get_parameter('initial_target').value)
         except ParameterUninitializedException:
@@ -121,6 +132,11 @@ class ControllerNode(Node):
                                       max_distance=values['max_distance'],
                                       max_wrench=values['max_wrench'])
 
+    def _raw_from(self, overrides: dict) -> RawSettings:
+        values = {field: overrides.get(name, self.get_parameter(name).value)
+                  for name, field in RAW_PARAMETERS.items()}
+        return RawSettings.create(**values)
+
     def _on_set_parameters(self, params):
         overrides = {p.name: p.value for p in params}
         if 'mode' in overrides and overrides['mode'] not in MODES:
@@ -130,6 +146,8 @@ class ControllerNode(Node):
                 if any(name in overrides for name in GAIN_PARAMETERS) else None
             admittance = self._admittance_from(overrides) \
                 if any(name in overrides for name in ADMITTANCE_PARAMETERS) else None
+            raw = self._raw_from(overrides) \
+                if any(name in overrides for name in RAW_PARAMETERS) else None
         except ControlConfigError as error:
             return refuse(str(error))
         # Applied between cycles, never mid-cycle.
@@ -137,6 +155,8 @@ class ControllerNode(Node):
             self.cycle.request_gains(gains)
         if admittance is not None:
             self.cycle.request_admittance(admittance)
+        if raw is not None:
+            self.cycle.request_raw(raw)
         if 'mode' in overrides:
             self.cycle.request_mode(overrides['mode'])
         return accept()

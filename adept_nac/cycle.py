@@ -4,10 +4,12 @@ One ControllerCycle is nac_controller's whole state; the node only converts mess
 parameters, and the closed-loop rigs run the same object, so the two cannot drift apart.
 Inputs between cycles (targets, gains, mode, enable) are queued and applied at the start of
 the next cycle, never mid-cycle. Modes: 'pd' (joint PD to a target), 'nac' (eq. 4.5),
-'nac_original' (eq. 4.1), 'ifc' (eq. 5.1).
+'nac_original' (eq. 4.1), 'ifc' (eq. 5.1), 'raw' (robot identification: an actuator-space
+PD with the experiment's efforts, no compensation or motor correction; RawSettings).
 """
 
 from dataclasses import dataclass, field
+import math
 from typing import Optional
 
 import numpy as np
@@ -16,9 +18,11 @@ from adept_common.robot import RobotModel, RobotModelError
 from adept_nac.admittance import (AdmittanceController, AdmittanceGains, ForceOverride,
                                   MODES as ADMITTANCE_MODES)
 from adept_nac.attractor import AttractorTrack
-from adept_nac.control import actuator_command, IdentifiedParams, JointPd, PdGains
+from adept_nac.control import (actuator_command, IdentifiedParams, JointPd, PdGains,
+                               RawSettings)
 
-MODES = ('pd',) + ADMITTANCE_MODES
+MODES = ('pd',) + ADMITTANCE_MODES + ('raw',)
+SENSORLESS_MODES = ('pd', 'raw')       # no sensed wrench in the law: no safe hold
 # No wrench for 20 ms of sim time (realtime mode): the sensor is stale, safe hold.
 STALE_WRENCH_NS = 20_000_000
 # Finite but absurd inputs are clamped (and counted): an attractor velocity beyond these
@@ -53,7 +57,12 @@ class ControllerCycle:
         self.stale_ns = int(stale_ns)
         self.pd = JointPd(pd_gains, self.dt_s)
         self.admittance = AdmittanceController(model, ident, admittance_gains, dt_s=self.dt_s,
-                                               mode=mode if mode != 'pd' else 'nac')
+                                               mode=mode if mode in ADMITTANCE_MODES
+                                               else 'nac')
+        self.raw_pd = JointPd(pd_gains, self.dt_s)    # raw mode: on actuator positions
+        self.raw = RawSettings()
+        self.raw_sine_start_ns = 0
+        self.pending_raw = None
         self.track = AttractorTrack()
         self.pending_targets = []        # (activation ns, pose, joint target or None)
         self.pending_mode = None
@@ -90,6 +99,10 @@ class ControllerCycle:
     def request_admittance(self, gains: AdmittanceGains) -> None:
         """Swap in new admittance gains at the next cycle."""
         self.pending_admittance = gains
+
+    def request_raw(self, settings: RawSettings) -> None:
+        """Swap in new raw-mode settings at the next cycle (a new sine starts at phase 0)."""
+        self.pending_raw = settings
 
     def request_enable(self, enabled: bool) -> None:
         """Disable (zero effort, thesis ACCEPT) or enable (bumpless) from the next cycle."""
@@ -151,7 +164,7 @@ class ControllerCycle:
 
     def is_stale(self, stamp_ns: int) -> bool:
         """Whether the sensor has been silent too long for the step stamped stamp_ns."""
-        return self.mode != 'pd' and self.last_wrench_ns is not None \
+        return self.mode not in SENSORLESS_MODES and self.last_wrench_ns is not None \
             and stamp_ns - self.last_wrench_ns > self.stale_ns
 
     # --- one cycle ------------------------------------------------------------------------
@@ -176,6 +189,7 @@ class ControllerCycle:
             joint_target = due[-1][2]
             if joint_target is not None:
                 self.pd.set_target(joint_target)
+                self.raw_pd.set_target(self.model.coupling.actuator_positions(joint_target))
             self.pending_targets = [t for t in self.pending_targets if t[0] > stamp_ns]
         self.attractor, attractor_velocity, override = self.track.at(stamp_ns)
         f_env = np.asarray(f_env, float)
@@ -185,13 +199,18 @@ class ControllerCycle:
         self.cycles += 1
         if not self.enabled:
             return CycleOutput(np.zeros(4), np.asarray(q, float), events=events)
-        hold = self.mode != 'pd' and (stale or not tared)
+        hold = self.mode not in SENSORLESS_MODES and (stale or not tared)
         if self.safe_hold != hold:
             self.safe_hold = hold
             events.append('safe hold: sensor stale or not tared; model frozen at the robot, '
                           'attractor ignored' if hold else
                           'safe hold released: fresh, tared sensor data')
         f_vir = None
+        if self.mode == 'raw':
+            command = self._raw_command(stamp_ns, q, qd)
+            if np.any(np.abs(command) >= self.ident.command_limit):
+                self.saturated_cycles += 1
+            return CycleOutput(command, np.asarray(q, float), events=events)
         if self.mode == 'pd':
             tau_joint, friction_ff = self.pd.update(q, qd), None
             state = self.pd.reference
@@ -218,10 +237,40 @@ class ControllerCycle:
             self.saturated_cycles += 1
         return CycleOutput(command, state, f_vir, events)
 
+    def _raw_command(self, stamp_ns: int, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """Raw mode: actuator-space PD + constant effort + Coulomb feed-forward, clipped."""
+        coupling, raw, pd = self.model.coupling, self.raw, self.raw_pd
+        psi, psi_dot = coupling.actuator_positions(q), coupling.actuator_positions(qd)
+        sine = sine_rate = np.zeros(4)
+        if raw.sine_frequency_hz > 0.0:
+            omega = 2.0 * math.pi * raw.sine_frequency_hz
+            phase = omega * (stamp_ns - self.raw_sine_start_ns) * 1e-9
+            amplitude = np.asarray(raw.sine_amplitude)
+            sine, sine_rate = amplitude * math.sin(phase), amplitude * omega * math.cos(phase)
+        before = pd.reference.copy()
+        # The sine rides on the reference: the PD tracks reference + A sin(w t).
+        effort = pd.update(psi - sine, psi_dot - sine_rate)
+        velocity_ref = (pd.reference - before) / self.dt_s + sine_rate
+        free = ~np.asarray(raw.servo)
+        if np.any(free):
+            # An actuator without servo: its reference and target follow it and its
+            # integral stays empty, so servoing it again holds it where it is (bumpless).
+            pd.reference = np.where(free, psi, pd.reference)
+            pd.target = np.where(free, psi, pd.target)
+            pd.integral = np.where(free, 0.0, pd.integral)
+        command = np.where(raw.servo, effort, 0.0) + np.asarray(raw.effort) \
+            + np.asarray(raw.coulomb_ff) * np.sign(velocity_ref)
+        return np.clip(command, -self.ident.command_limit, self.ident.command_limit)
+
     def _apply_pending(self, q: np.ndarray, stamp_ns: int, events: list) -> None:
         """Swap in new gains or a new mode between cycles; a mode switch is bumpless."""
         if self.pd.reference is None:
             self.pd.reset(q)
+        if self.raw_pd.reference is None:
+            self.raw_pd.reset(self.model.coupling.actuator_positions(q))
+        if self.pending_raw is not None:
+            self.raw, self.pending_raw = self.pending_raw, None
+            self.raw_sine_start_ns = int(stamp_ns)
         if not self.track.ready:
             self.track.hold(self.model.forward_kinematics(q), stamp_ns)  # hold at the robot
         if self.pending_enable is not None:
@@ -234,6 +283,7 @@ class ControllerCycle:
             events.append('enabled' if self.enabled else 'disabled: zero effort until enabled')
         if self.pending_gains is not None:
             self.pd.gains, self.pending_gains = self.pending_gains, None
+            self.raw_pd.gains = self.pd.gains
         if self.pending_admittance is not None:
             self.admittance.gains, self.pending_admittance = self.pending_admittance, None
         if self.pending_mode is not None:
@@ -244,6 +294,9 @@ class ControllerCycle:
                     self.pd.set_target(self.ik(self.track.at(stamp_ns)[0]))
                 except RobotModelError:
                     pass
+            elif mode == 'raw':
+                self.raw_pd.reset(self.model.coupling.actuator_positions(q))
+                self.raw_sine_start_ns = int(stamp_ns)
             else:
                 self.admittance.set_mode(mode, q)
             self.mode = mode

@@ -73,7 +73,15 @@ def test_bad_gains_are_refused(node):
     assert refused(node, 'kd', [1.0, 2.0]) == 'kd needs 4 values, got 2'
     assert refused(node, 'ki', [1.0, float('nan'), 1.0, 1.0]) == 'ki must be finite'
     assert refused(node, 'mode', 'magic') == \
-        "unknown mode 'magic'; available: pd, nac, nac_original, ifc"
+        "unknown mode 'magic'; available: pd, nac, nac_original, ifc, raw"
+    assert refused(node, 'raw_effort', [1.0, float('nan'), 0.0, 0.0]) == \
+        'raw_effort must be finite'
+    assert refused(node, 'raw_servo', [True, False]) == 'raw_servo needs 4 values, got 2'
+    assert refused(node, 'raw_sine_frequency_hz', 80.0) == \
+        'raw_sine_frequency_hz must be in [0, 50], got 80.0'
+    assert node.set_parameters([Parameter('raw_effort', value=[1.0, 0.0, 0.0, 0.0])])[0] \
+        .successful
+    assert node.cycle.pending_raw.effort == (1.0, 0.0, 0.0, 0.0)
     assert node.set_parameters([Parameter('kp', value=[1.0, 2.0, 3.0, 4.0])])[0].successful
     pending = node.cycle.pending_gains
     assert pending is not None and list(pending.kp) == [1, 2, 3, 4]
