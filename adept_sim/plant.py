@@ -121,6 +121,11 @@ class PlantParams:
     rcc: RccParams
     sensor: SensorParams
     breakaway: BreakawayParams = BreakawayParams()
+    windup_j2_nm_per_rad: float = 0.0
+
+    def windup_j2_nm(self, q2_rad: float) -> float:
+        """Return the J2 belt's wind-up torque at q2 (thesis 3.2: not friction; 0 mid-range)."""
+        return -self.windup_j2_nm_per_rad * q2_rad
 
     def motor_output(self, command: np.ndarray) -> np.ndarray:
         """Actuator efforts produced by commanded efforts: saturation, then the motor curve."""
@@ -177,12 +182,15 @@ def plant_from_dict(data: dict) -> PlantParams:
         gravity = float(data['gravity_load_j3_n'])
         if not math.isfinite(gravity):
             raise PlantConfigError('gravity_load_j3_n must be finite')
+        windup = float(data.get('windup_j2_nm_per_rad', 0.0))
+        if not (math.isfinite(windup) and windup >= 0.0):
+            raise PlantConfigError(f'windup_j2_nm_per_rad must be a number >= 0, got {windup}')
         return PlantParams(friction=friction, gravity_load_j3_n=gravity, motor_curves=curves,
                            command_limit=_vector(data, 'command_limit', N_ACTUATORS,
                                                  positive=True),
                            rcc=rcc_params,
                            sensor=SensorParams(crosstalk, _vector(sensor, 'bias', 6)),
-                           breakaway=breakaway)
+                           breakaway=breakaway, windup_j2_nm_per_rad=windup)
     except KeyError as error:
         raise PlantConfigError(f'missing key {error}') from error
     except TypeError as error:

@@ -33,7 +33,7 @@ from adept_common import registry
 from adept_common.frames import BASE_FRAME, SENSOR_FRAME
 from adept_common.params import ParamError
 from adept_common.resources import resolve
-from adept_common.robot import HOME_Q, JOINT_NAMES
+from adept_common.robot import HOME_Q, JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
 from adept_common.ros.messages import arm_values, joint_order, stamp_to_ns
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
@@ -43,6 +43,7 @@ from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from adept_common.timebase import seconds_to_ns, split_ns
 from adept_sim.fixtures import FixtureError
 from adept_sim.gate import CLOCK_MODES, CommandGate, LOCKSTEP
+from adept_sim.hand import Hand, HandError
 from adept_sim.parts import PEG
 from adept_sim.plant import load_plant
 from adept_sim.scene import robot_shapes
@@ -109,6 +110,7 @@ class SimNode(Node):
         if self.initial_q.shape != (4,):
             raise ValueError('initial_joint_positions needs 4 values')
         self.urdf = resolve(self.get_parameter('urdf_file').value)
+        self.model = RobotModel.from_file(self.urdf)
         self.plant = load_plant(resolve(self.get_parameter('plant_file').value))
         limits = self.plant.breakaway
         p('breakaway_tangential_force_n', limits.tangential_force_n,
@@ -145,6 +147,12 @@ class SimNode(Node):
         self.create_service(Trigger, '/adept_sim/reset', self._on_reset)
         self.create_service(SetBool, '/adept_sim/gripper', self._on_gripper)
         self.create_service(SetBool, '/adept_sim/rcc_lock', self._on_rcc_lock)
+        # An operator's hand on the tool (robot identification, thesis 3.1): true grabs the
+        # TCP where it is, false lets go; /adept_sim/hand_target moves it (joint positions
+        # in position, joint speeds in velocity) along that joint-space path.
+        self.create_service(SetBool, '/adept_sim/hand', self._on_hand)
+        self.create_subscription(JointState, '/adept_sim/hand_target', self._on_hand_target,
+                                 10)
         self.create_timer(self.get_parameter('diagnostics_period_s').value,
                           self._publish_diagnostics)
         self.waiting_since = time.monotonic()
@@ -175,6 +183,7 @@ class SimNode(Node):
             self.get_parameter('breakaway_tangential_force_n').value,
             self.get_parameter('breakaway_bending_moment_nm').value)
         self.world.reset(self.initial_q)
+        self.hand = Hand(self.world, self.model)
         self._add_plate()
         if hasattr(self, 'gripper_pub'):
             self._publish_gripper()
@@ -436,6 +445,28 @@ class SimNode(Node):
             response.message = str(error)
         return response
 
+    def _on_hand(self, request, response):
+        if request.data:
+            self.hand.grab()
+            response.message = 'the hand holds the tool'
+        else:
+            self.hand.release()
+            response.message = 'the hand let go'
+        response.success = True
+        return response
+
+    def _on_hand_target(self, msg: JointState) -> None:
+        position = arm_values(msg.name, msg.position)
+        speed = arm_values(msg.name, msg.velocity)
+        if position is None or speed is None:
+            self.get_logger().warning('rejected hand target: it needs positions and speeds '
+                                      'of joint1..joint4')
+            return
+        try:
+            self.hand.set_target(position, speed)
+        except HandError as error:
+            self.get_logger().warning(f'rejected hand target: {error}')
+
     def _on_rcc_lock(self, request, response):
         self.world.set_rcc_locked(request.data)
         response.success = True
@@ -483,6 +514,7 @@ class SimNode(Node):
                                 'safe_stop': gate.safe_stop,
                                 'rcc_locked': self.world.rcc_locked,
                                 'part_grasped': self.world.grasped,
+                                'hand_holding': self.hand.holding,
                                 'breakaway_tripped': self.world.breakaway_tripped is not None,
                                 'breakaway_trips': self.world.breakaway_trips,
                                 'breakaway_peak_tangential_n':

@@ -45,6 +45,9 @@ GEAR_MAX_FORCE = 1.0e5
 # A released part is re-grasped only when it sits this close to the gripper's part frame.
 REGRASP_DISTANCE_M = 0.005
 REGRASP_ANGLE_RAD = math.radians(5.0)
+# An operator's hand on the tool (robot identification, thesis 3.1): a rigid hold of the TCP
+# far stronger than anything the sensor can read (85 N), so the hand never slips.
+HAND_MAX_FORCE_N = 3000.0
 
 
 class WorldError(RuntimeError):
@@ -143,6 +146,7 @@ class AdeptWorld:
         self._z_friction_prev_n = 0.0
         self._external = None
         self._step_hooks = []
+        self.hand = None                  # the hand's fixed constraint on the TCP, if held
         self.last_output = np.zeros(4)
         self.reset()
 
@@ -185,6 +189,7 @@ class AdeptWorld:
         for index in self.rcc:
             pb.resetJointState(self.robot, index, 0.0, 0.0, physicsClientId=c)
         self._reattach()
+        self.release_hand()
         self._breakaway_over_steps = 0
         if not self.grasped:
             self._grasp_part_link()
@@ -384,6 +389,7 @@ class AdeptWorld:
         self.last_output = output
         effort = self.coupling.joint_efforts(output)
         effort[2] += self.counterbalance_n
+        effort[1] += self.plant.windup_j2_nm(state.position[1])
         actuator_velocity = self.coupling.actuator_positions(state.velocity)
         if self.braked:
             targets = np.zeros(4)
@@ -412,6 +418,58 @@ class AdeptWorld:
         pb.stepSimulation(physicsClientId=c)
         applied = pb.getJointState(self.robot, self.arm[2], physicsClientId=c)[3]
         self._z_friction_prev_n = 0.0 if self.braked else applied
+
+    def actuator_inertia(self, q: np.ndarray) -> np.ndarray:
+        """Ground truth: each actuator's apparent inertia at q, the other actuators locked.
+
+        The diagonal of T^T M T, M the multibody's mass matrix over the arm joints and the
+        motor-3 rotor, T the map from actuator velocities (z = psi3 + L psi4; the rotor
+        geared to z). For benches and tests; nothing in the graph reads it.
+        """
+        c, robot = self.client, self.robot
+        movable = [i for i in range(pb.getNumJoints(robot, physicsClientId=c))
+                   if pb.getJointInfo(robot, i, physicsClientId=c)[2] != pb.JOINT_FIXED]
+        saved = [pb.getJointState(robot, i, physicsClientId=c)[0] for i in movable]
+        positions = list(saved)
+        q = np.asarray(q, dtype=float)
+        for index, value in zip(self.arm, q):
+            positions[movable.index(index)] = float(value)
+        positions[movable.index(self.rotor)] = -q[2] / self.coupling.lead_m_per_rad
+        mass = np.array(pb.calculateMassMatrix(robot, positions, physicsClientId=c))
+        rows = [movable.index(j) for j in self.arm] + [movable.index(self.rotor)]
+        m = mass[np.ix_(rows, rows)]
+        t = np.zeros((5, 4))
+        t[:4] = self.coupling.joint_from_actuator
+        t[4] = -t[2] / self.coupling.lead_m_per_rad
+        return np.diag(t.T @ m @ t).copy()
+
+    # --- an operator's hand on the tool ------------------------------------------------
+    def hold_by_hand(self) -> None:
+        """Hold the TCP where it is with a hand (rigid: position and orientation)."""
+        if self.hand is not None:
+            return
+        c = self.client
+        com = pb.getDynamicsInfo(self.robot, self.tcp_link, physicsClientId=c)[3]
+        position, orientation = self.link_pose('tcp')
+        self.hand = pb.createConstraint(self.robot, self.tcp_link, -1, -1, pb.JOINT_FIXED,
+                                        [0.0, 0.0, 0.0], [-v for v in com], position.tolist(),
+                                        [0.0, 0.0, 0.0, 1.0], orientation.tolist(),
+                                        physicsClientId=c)
+        pb.changeConstraint(self.hand, maxForce=HAND_MAX_FORCE_N, physicsClientId=c)
+
+    def move_hand(self, position: np.ndarray, orientation: np.ndarray) -> None:
+        """Move the holding hand (world position, xyzw quaternion of the TCP)."""
+        if self.hand is None:
+            raise WorldError('no hand holds the tool')
+        pb.changeConstraint(self.hand, jointChildPivot=list(map(float, position)),
+                            jointChildFrameOrientation=list(map(float, orientation)),
+                            maxForce=HAND_MAX_FORCE_N, physicsClientId=self.client)
+
+    def release_hand(self) -> None:
+        """Let go of the tool."""
+        if self.hand is not None:
+            pb.removeConstraint(self.hand, physicsClientId=self.client)
+            self.hand = None
 
     def add_step_hook(self, hook) -> None:
         """Call hook() before every physics step (a fixture's load-dependent friction)."""
@@ -546,6 +604,29 @@ class AdeptWorld:
                                   physicsClientId=c)
         pb.changeDynamics(body, -1, lateralFriction=lateral_friction, physicsClientId=c)
         return body
+
+
+def identification_truth(world: AdeptWorld, q: np.ndarray) -> dict:
+    """Return what the identification should find: the plant's values, actuator space.
+
+    Coulomb levels, gravity loads (motor 3's, and its share on motor 4 through the screw),
+    apparent inertias at q, the dead bands of motors 1 and 2 and motor 3's gain. For benches
+    and tests only.
+    """
+    plant = world.plant
+    dead = []
+    for curve in plant.motor_curves[:2]:
+        zero = [c for c, o in zip(curve.command, curve.output) if o == 0.0]
+        dead.append(max(zero))
+    curve3 = plant.motor_curves[2]
+    gravity = plant.gravity_load_j3_n
+    return {'coulomb': plant.friction.coulomb.copy(),
+            'gravity': np.array([0.0, 0.0, gravity, world.coupling.lead_m_per_rad * gravity]),
+            'inertia': world.actuator_inertia(q),
+            'dead_band': np.array(dead),
+            'gain3': (curve3.output[1] - curve3.output[0])
+            / (curve3.command[1] - curve3.command[0]),
+            'windup_j2': plant.windup_j2_nm_per_rad}
 
 
 def part_shapes(client: int, part: Part) -> tuple:

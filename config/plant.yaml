@@ -15,6 +15,11 @@ friction:
 # already; a counterbalance force makes up any difference. It reaches motor 4 through the
 # nut and bolt as L * 51 N = 0.21 N m (thesis 3.2.2).
 gravity_load_j3_n: 51.0
+# The J2 belt's wind-up (thesis 3.2, Fig. 3.8): the torque to keep J2 moving rises slightly
+# toward its positive extremity and falls toward its negative one; not Coulomb friction (the
+# thesis took the mid-range average). A spring-like torque -k q2 on joint 2, 0 mid-range:
+# 0.5 N m at the ends of its +-2.565 rad.
+windup_j2_nm_per_rad: 0.2
 # Motor output characterization (thesis 3.1): output = f(command), odd-symmetric, piecewise
 # linear through these (command, output) points for command >= 0 and extrapolated with the
 # last segment's slope. J1/J2 dead bands of 3 and 2 N m; J3 output = command / 0.75;

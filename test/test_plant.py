@@ -23,10 +23,13 @@ def plant_dict():
     return yaml.safe_load(share_file('config/plant.yaml').read_text())
 
 
-def frictionless(plant):
+def frictionless(plant, *, windup: bool = False):
+    """The plant without friction (and without J2's wind-up unless asked for)."""
     data = plant_dict()
     data['friction'] = {k: ([1.0] * 4 if k == 'stribeck_velocity' else [0.0] * 4)
                         for k in data['friction']}
+    if not windup:
+        data['windup_j2_nm_per_rad'] = 0.0
     return plant_from_dict(data)
 
 
@@ -62,6 +65,7 @@ def test_motor_curve_is_odd_and_extrapolates():
     (lambda d: d['friction'].update(viscous=[float('nan')] * 4), "'viscous' must be finite"),
     (lambda d: d['motor_output']['motor1'].update(command=[0.0, -1.0, 4.0]), 'increasing'),
     (lambda d: d.pop('rcc'), "missing key 'rcc'"),
+    (lambda d: d.update(windup_j2_nm_per_rad=-0.2), 'windup_j2_nm_per_rad must be a number'),
 ])
 def test_bad_plant_files_are_refused(edit, message):
     data = copy.deepcopy(plant_dict())
@@ -147,3 +151,14 @@ def test_the_brake_holds_the_arm_with_zero_effort(make_world):
         world.step(np.array([30.0, -30.0, 0.0, 4.0]))
     assert np.all(world.last_output == 0.0)
     np.testing.assert_allclose(world.arm_state().position, POSE_90, atol=1e-4)
+
+
+def test_the_j2_wind_up_pulls_toward_mid_range(make_world, plant):
+    """Thesis 3.2: a spring-like torque on J2, 0 mid-range, against the displacement."""
+    world = make_world(plant_params=frictionless(plant, windup=True), q=[0.0, 1.0, -0.1, 0.0])
+    assert world.plant.windup_j2_nm(1.0) == pytest.approx(-world.plant.windup_j2_nm_per_rad)
+    assert world.plant.windup_j2_nm_per_rad > 0.0
+    world.set_brake(False)
+    for _ in range(200):
+        world.step(np.array([0.0, 0.0, 51.0 * 0.75, 0.0]))
+    assert world.arm_state().velocity[1] < 0.0          # frictionless: it winds back
