@@ -17,6 +17,7 @@ EXECUTABLES = {
     'bringup': 'assembly_rigs.bringup:main',
     'demo': 'assembly_rigs.demo:main',
     'campaign': 'assembly_rigs.campaign:main',
+    'identify': 'assembly_rigs.identify:main',
 }
 PACKAGES = ('adept_common', 'adept_sim', 'adept_nac', 'assembly_supervisor', 'assembly_records',
             'assembly_rigs')

@@ -27,13 +27,14 @@ def gains(*, k_vir=tuple(DEFAULT_ADMITTANCE['k_vir']), b_vir=None, kp_scale: flo
                                   max_wrench=list(d['max_wrench']))
 
 
-def _loop(mode, g):
-    return ClosedLoop(mode=mode, gains=g, q0=POSE_Q)
+def _loop(mode, g, identified_file=None):
+    return ClosedLoop(mode=mode, gains=g, q0=POSE_Q, identified_file=identified_file)
 
 
-def settling(*, mode: str = 'nac', kp_scale: float = 1.0, seconds: float = 5.0) -> dict:
+def settling(*, mode: str = 'nac', kp_scale: float = 1.0, seconds: float = 5.0,
+             identified_file=None) -> dict:
     """Claim 1: free space, stationary attractor; errors of the robot and of the model."""
-    loop = _loop(mode, gains(kp_scale=kp_scale))
+    loop = _loop(mode, gains(kp_scale=kp_scale), identified_file)
     try:
         start = loop.model.forward_kinematics(np.array(POSE_Q))
         target = start + np.array([0.02, -0.01, 0.005, 0.1])
@@ -49,9 +50,10 @@ def settling(*, mode: str = 'nac', kp_scale: float = 1.0, seconds: float = 5.0) 
                                         .max() * 1000)}
 
 
-def breakaway_force(*, mode: str, rate_n_per_s: float = 8.0, moved_m: float = 0.5e-3) -> float:
+def breakaway_force(*, mode: str, rate_n_per_s: float = 8.0, moved_m: float = 0.5e-3,
+                    identified_file=None) -> float:
     """Claim 2: a slowly rising push on the tip; the force at which the robot has moved."""
-    loop = _loop(mode, gains())
+    loop = _loop(mode, gains(), identified_file)
     try:
         start = loop.model.forward_kinematics(np.array(POSE_Q))
         rec = loop.run(8000, lambda t: (start, np.zeros(4)),

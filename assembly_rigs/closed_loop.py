@@ -57,13 +57,14 @@ class ClosedLoop:
     """
 
     def __init__(self, *, mode: str, gains: AdmittanceGains, q0, seed: int = 0,
-                 noise: bool = False, scene=None, part=PEG) -> None:
+                 noise: bool = False, scene=None, part=PEG, identified_file=None) -> None:
         urdf = share_file('urdf/adept_one.urdf')
         self.world = AdeptWorld(urdf, load_plant(share_file('config/plant.yaml')), part=part)
         self.world.reset(np.asarray(q0, float))
         self.scene = scene(self.world) if scene is not None else None
         self.model = RobotModel.from_file(urdf)
-        self.ident = IdentifiedParams.load(share_file('config/identified.yaml'))
+        self.ident = IdentifiedParams.load(identified_file or
+                                           share_file('config/identified.yaml'))
         self.cycle = ControllerCycle(self.model, self.ident, pd_gains=default_pd_gains(),
                                      admittance_gains=gains, dt_s=1e-3, mode=mode)
         self.sensor = FtProcessor(board_config(noise=noise), seed=check_seed(seed))

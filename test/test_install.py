@@ -11,7 +11,7 @@ pytestmark = pytest.mark.unit
 
 PREFIX = Path(sys.prefix)
 EXECUTABLES = ('adept_sim', 'ft_sensor', 'nac_controller', 'assembly_supervisor', 'bag_recorder',
-               'bag_player', 'bag', 'bringup', 'demo', 'campaign')
+               'bag_player', 'bag', 'bringup', 'demo', 'campaign', 'identify')
 
 
 def test_ament_index_marker_and_share_files():

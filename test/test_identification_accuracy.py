@@ -1,0 +1,40 @@
+"""The identification experiments on the closed loop, noise on, against the plant's truth.
+
+The issue's accuracy figures: Coulomb friction within 10%, gravity within 5%, inertias within
+10%, dead bands within 0.3 N m, the J3 gain within 5% (bench/identify.py measures them
+through the graph).
+"""
+
+import numpy as np
+import pytest
+
+from adept_nac import identification as ic
+from adept_sim.world import identification_truth
+from assembly_rigs.identify import OfflineRig, run_experiments
+
+pytestmark = pytest.mark.closed_loop
+
+
+def test_all_four_joints_identified_within_the_figures(ident):
+    rig = OfflineRig(seed=4211, noise=True)
+    try:
+        results = run_experiments(rig, ic.EXPERIMENTS, (0, 1, 2, 3), ident)
+        true = identification_truth(rig.loop.world, np.array(ic.START_Q))
+    finally:
+        rig.close()
+    motors, friction, inertia = (results[k] for k in ('motors', 'friction', 'inertia'))
+    for a in range(4):
+        assert friction[a].coulomb == pytest.approx(true['coulomb'][a], rel=0.10), a
+        assert inertia[a].inertia == pytest.approx(true['inertia'][a], rel=0.10), a
+    for a in (2, 3):
+        assert motors[a].gravity == pytest.approx(true['gravity'][a], rel=0.05), a
+        assert friction[a].load == pytest.approx(true['gravity'][a], rel=0.05), a
+    for a in (0, 1):
+        assert abs(motors[a].dead_band - true['dead_band'][a]) < 0.3, a
+    assert motors[2].gain == pytest.approx(true['gain3'], rel=0.05)
+    # J2's wind-up (thesis 3.2) seen as the sweeps' slope, not as friction.
+    assert friction[1].position_slope == pytest.approx(true['windup_j2'], rel=0.25)
+    # The corrections found make the output what was desired (the thesis' repeat of 3.1).
+    for a in range(4):
+        for desired, output in motors[a].check:
+            assert output == pytest.approx(desired, rel=0.05, abs=0.05), (a, desired)
