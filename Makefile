@@ -47,6 +47,7 @@ bench: install
 	$(BIN)/python bench/recorder.py
 	$(BIN)/python bench/thesis_tables.py
 	$(BIN)/python bench/maze_verdicts.py
+	$(BIN)/python bench/identify.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info .pytest_cache
