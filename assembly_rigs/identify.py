@@ -214,10 +214,12 @@ class GraphRig:
         self.lead_m_per_rad = self.model.coupling.lead_m_per_rad
         try:
             self.node.wait_ready(ready_timeout_s)
+            self.original_mode = self.node.controller_mode
+            # Put back exactly what the user had: the reference speeds are shared with pd.
+            self.original_speed = tuple(self.node.controller_parameter('max_joint_velocity'))
         except BaseException:
             self.node.close()
             raise
-        self.original_mode = self.node.controller_mode
         self.holding = False
 
     def within_limits(self, q) -> bool:
@@ -255,13 +257,13 @@ class GraphRig:
                           self.model.coupling)
 
     def close(self) -> None:
-        """Let go, put the controller back as it was (mode, PD speeds, raw off), leave."""
+        """Let go, put the controller back as it was (mode, PD speeds; raw off), leave."""
         self.node.restoring = True          # also after Ctrl-C
         try:
             if self.holding:
                 self.node.set_hand(False, what='the end')
             self.node.set_controller(mode=self.original_mode or 'nac', raw=RawSettings(),
-                                     speed=tuple(default_pd_gains().max_velocity))
+                                     speed=self.original_speed)
         except (IdentificationError, KeyboardInterrupt) as error:
             print(f'identify: could not restore the controller: {error}', file=sys.stderr)
         finally:

@@ -9,7 +9,7 @@ import time
 
 from geometry_msgs.msg import WrenchStamped
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParametersAtomically
+from rcl_interfaces.srv import GetParameters, SetParametersAtomically
 import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -51,6 +51,8 @@ class IdentifyNode(Node):
         self.wrench_layouts = {BASE_FRAME: wrench_stamped_layout(BASE_FRAME)}
         self.parameters = self.create_client(
             SetParametersAtomically, f'/{CONTROLLER_NODE}/set_parameters_atomically')
+        self.get_parameters = self.create_client(GetParameters,
+                                                 f'/{CONTROLLER_NODE}/get_parameters')
         self.state_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
         self.command_layout = joint_state_layout(JOINT_NAMES, position=0, velocity=0,
                                                  effort=4)
@@ -116,7 +118,9 @@ class IdentifyNode(Node):
                 ('/joint_states', self.latest_stamp_ns is not None),
                 ('/nac/mode', self.controller_mode is not None),
                 (f'/{CONTROLLER_NODE}/set_parameters_atomically',
-                 self.parameters.service_is_ready())) if not ok]
+                 self.parameters.service_is_ready()),
+                (f'/{CONTROLLER_NODE}/get_parameters', self.get_parameters.service_is_ready()))
+                if not ok]
             if not missing:
                 return
             if time.monotonic() > deadline:
@@ -148,6 +152,16 @@ class IdentifyNode(Node):
         if not result.successful:
             raise IdentificationError(f'{CONTROLLER_NODE} refused the raw mode: '
                                       f'{result.reason}')
+
+    def controller_parameter(self, name: str) -> list:
+        """Read a double-array parameter of the controller."""
+        response = self._call(self.get_parameters, GetParameters.Request(names=[name]),
+                              f'{CONTROLLER_NODE} did not answer a parameter read')
+        values = response.values
+        if len(values) != 1 or values[0].type != ParameterType.PARAMETER_DOUBLE_ARRAY:
+            raise IdentificationError(f'{CONTROLLER_NODE} has no double-array parameter '
+                                      f"'{name}'")
+        return list(values[0].double_array_value)
 
     def _call(self, client, request, timeout_message: str):
         future = client.call_async(request)

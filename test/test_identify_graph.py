@@ -6,6 +6,8 @@ import sys
 import time
 
 import pytest
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import GetParameters, SetParameters
 import yaml
 
 from adept_common.resources import share_file
@@ -15,6 +17,24 @@ from assembly_rigs.graph import (GraphProcess, isolated_domain_id, isolated_env,
 pytestmark = pytest.mark.graph
 
 IDENTIFY = [sys.executable, '-m', 'assembly_rigs.identify']
+USER_SPEEDS = [0.5, 0.6, 0.1, 2.0]          # a user's own max_joint_velocity
+
+
+def call(client, kind, name, request):
+    service = client.create_client(kind, name)
+    try:
+        assert wait_for(service.service_is_ready, client, 30.0), name
+        future = service.call_async(request)
+        assert wait_for(future.done, client, 30.0), name
+        return future.result()
+    finally:
+        client.destroy_client(service)
+
+
+def controller_speeds(client) -> list:
+    response = call(client, GetParameters, '/nac_controller/get_parameters',
+                    GetParameters.Request(names=['max_joint_velocity']))
+    return list(response.values[0].double_array_value)
 
 
 def test_identify_writes_its_file_restores_the_controller_and_stops_quietly(tmp_path):
@@ -25,6 +45,12 @@ def test_identify_writes_its_file_restores_the_controller_and_stops_quietly(tmp_
         client = make_client(domain, lockstep_topics=False)
         try:
             assert wait_for(lambda: client.controller_mode == 'nac', client, 60.0)
+            result = call(client, SetParameters, '/nac_controller/set_parameters',
+                          SetParameters.Request(parameters=[ParameterMsg(
+                              name='max_joint_velocity', value=ParameterValue(
+                                  type=ParameterType.PARAMETER_DOUBLE_ARRAY,
+                                  double_array_value=USER_SPEEDS))]))
+            assert result.results[0].successful
             run = subprocess.run(IDENTIFY + ['inertia', '--joint', '4', '--output',
                                              str(output), '--plots', str(tmp_path / 'plots')],
                                  env=env, capture_output=True, text=True, timeout=240)
@@ -38,6 +64,7 @@ def test_identify_writes_its_file_restores_the_controller_and_stops_quietly(tmp_
             assert (tmp_path / 'identified.json').is_file()
             assert (tmp_path / 'plots' / 'inertia_motor4.png').stat().st_size > 1000
             assert wait_for(lambda: client.controller_mode == 'nac', client, 10.0)
+            assert controller_speeds(client) == USER_SPEEDS     # the user's, not defaults
 
             # Ctrl-C in the middle: a quiet stop, the file untouched, the controller back.
             before = output.read_text()
@@ -57,6 +84,7 @@ def test_identify_writes_its_file_restores_the_controller_and_stops_quietly(tmp_
             assert 'Traceback' not in err and 'interrupted' in err
             assert output.read_text() == before
             assert wait_for(lambda: client.controller_mode == 'nac', client, 10.0)
+            assert controller_speeds(client) == USER_SPEEDS
         finally:
             client.close()
 
