@@ -25,9 +25,15 @@ def trial(args) -> dict:
     from adept_sim.fixtures.peg_in_maze import oracle, parse_configuration
     from assembly_rigs.trial import run_offline
     configuration, seed = args
-    result, _ = run_offline('peg_in_maze', seed, {'configuration': configuration})
     truth = {i: str(layer.kind) for i, layer in
              enumerate(parse_configuration(configuration), start=1)}
+    try:
+        result, _ = run_offline('peg_in_maze', seed, {'configuration': configuration})
+    except Exception as error:                  # noqa: B902 - one trial's failure, recorded
+        return {'configuration': configuration, 'seed': seed,
+                'solvable': oracle(configuration)['solvable'], 'outcome': 'error',
+                'reason': f'{type(error).__name__}: {error}', 'time_s': None,
+                'wall_s': None, 'figures': {}, 'truth': truth}
     return {'configuration': configuration, 'seed': seed,
             'solvable': oracle(configuration)['solvable'], 'outcome': result['outcome'],
             'reason': result['reason'], 'time_s': result['total_time_s'],
@@ -60,16 +66,17 @@ def main(argv=None) -> int:
         f = r['figures']
         ids = ', '.join(f"{i['layer']}:{i['type']}({r['truth'][i['layer']]})"
                         for i in f.get('identifications', []))
+        sim_s = '-' if r['time_s'] is None else f"{r['time_s']:.1f}"
         print(f"{r['configuration']:<20}{r['seed']:>6}"
               f"{'solvable' if r['solvable'] else 'futile':>10}{r['outcome']:>13}"
-              f"{r['time_s']:>8.1f}{f.get('turns', 0):>6}{f.get('backtracks', 0):>5}  {ids}")
+              f"{sim_s:>8}{f.get('turns', 0):>6}{f.get('backtracks', 0):>5}  {ids}")
         if r['reason']:
             print(f"{'':<26}{r['reason'][:110]}")
     confusion = {}
     for r in verdicts:
         key = ('solvable' if r['solvable'] else 'futile', r['outcome'])
         confusion[key] = confusion.get(key, 0) + 1
-    outcomes = ('assembled', 'no_solution', 'failed', 'aborted')
+    outcomes = ('assembled', 'no_solution', 'failed', 'aborted', 'error')
     header = 'oracle \\ outcome'
     print(f'\n{header:<18}' + ''.join(f'{o:>13}' for o in outcomes))
     for truth in ('solvable', 'futile'):

@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 
 from adept_common.params import ParamError
-from adept_sim.fixtures.geometry import inside_outline, ordered_outline, outlined_plate_pieces
-from adept_sim.fixtures.layers import build_stack, LAYER_SIZE_M, LAYER_THICKNESS_M
+from adept_sim.fixtures.geometry import (hole_fits_plate, inside_outline, ordered_outline,
+                                         outlined_plate_pieces)
+from adept_sim.fixtures.layers import (build_stack, LAYER_SIZE_M, LAYER_THICKNESS_M,
+                                       layered_task)
 from adept_sim.fixtures.peg_in_hole import peg_in_hole_task
 from adept_sim.fixtures.peg_in_maze import (all_configurations, FIXTURE, KEY_TIP_M, KEYED_PEG,
                                             Layer, layer_outline, maze_task, MazeError,
@@ -117,6 +119,31 @@ def test_tasks_are_drawn_from_the_seed_and_round_trip_through_json():
     assert PegInMazeTask.from_json(task.to_json()) == task
     with pytest.raises(MazeError, match='not a peg-in-maze task'):
         PegInMazeTask.from_json('{"seed": 1}')
+
+
+def test_every_drawn_slotted_hole_fits_its_plate_and_the_other_tasks_are_unchanged():
+    """A slot reaches 39.6 mm from its centre, past the 29 mm circle the draw's bound is for.
+
+    Seed 5001 drew an SS hole 41.6 mm off centre: its plate could not be cut (a crash at
+    reset). Such holes are drawn again; a seed whose holes all fitted keeps its task.
+    """
+    kept = redrawn = 0
+    for seed, configuration in itertools.product(range(5000, 5030),
+                                                 all_configurations()[::3]):
+        task = maze_task(seed, configuration)
+        layers = parse_configuration(configuration)
+        assert all(hole_fits_plate(LAYER_SIZE_M, offset, layer_outline(layer))
+                   for offset, layer in zip(task.layout.hole_offsets, layers))
+        diameters = [0.074 if layer.kind == 'C' else 0.058 for layer in layers]
+        plain = layered_task(seed, stream='task/peg_in_maze/layout',
+                             hole_diameters=diameters, draw='thesis')
+        if all(hole_fits_plate(LAYER_SIZE_M, offset, layer_outline(layer))
+               for offset, layer in zip(plain.hole_offsets, layers)):
+            assert plain == task.layout
+            kept += 1
+        else:
+            redrawn += 1
+    assert kept > 0 and redrawn > 0          # both kinds of seed were tried
 
 
 def drop(make_world_with, model, layer: Layer, key_deg: float) -> float:
