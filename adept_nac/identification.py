@@ -125,11 +125,6 @@ class Samples:
         return len(self.t)
 
 
-def _sweep_settings(actuator: int) -> RawSettings:
-    """Every actuator servoed (the others locked), no added effort: the PD's own torque."""
-    return RawSettings()
-
-
 def _speeds(actuator: int, speed: float) -> tuple:
     """Return reference speed limits: the swept actuator at speed, the others quick."""
     limits = [1.0, 1.0, 0.2, 3.0]
@@ -177,7 +172,7 @@ def friction_plan(actuator: int, *, lead_m_per_rad: float, speeds=None) -> list:
             duration = abs(psi[actuator] - position) / speed + 0.3
             position = psi[actuator]
             segments.append(Segment(f"sweep/{speed:g}/{'+' if sign > 0 else '-'}",
-                                    _sweep_settings(actuator),
+                                    RawSettings(),
                                     _joint_target(psi, lead_m_per_rad),
                                     _speeds(actuator, speed), duration, 'friction', actuator))
     return segments

@@ -68,31 +68,28 @@ def main(argv=None) -> None:
 
     def row(name, found, true, ok_text, ok):
         rows.append((name, found, true, ok_text, bool(ok)))
+
+    def within(name, found, true, share):
+        row(name, found, true, f'within {share:.0%}', abs(found / true - 1) <= share)
     for a, actuator in enumerate(ic.ACTUATORS):
-        found = report['friction'][actuator]['coulomb']
-        row(f'{actuator} Coulomb friction', found, truth['coulomb'][a], 'within 10%',
-            abs(found / truth['coulomb'][a] - 1) <= 0.10)
+        within(f'{actuator} Coulomb friction', report['friction'][actuator]['coulomb'],
+               truth['coulomb'][a], 0.10)
     for a in (2, 3):
         actuator = ic.ACTUATORS[a]
         for source, found in (('power off', report['motors'][actuator]['gravity']),
                               ('sweeps', report['friction'][actuator]['load'])):
-            row(f'{actuator} gravity ({source})', found, truth['gravity'][a], 'within 5%',
-                abs(found / truth['gravity'][a] - 1) <= 0.05)
+            within(f'{actuator} gravity ({source})', found, truth['gravity'][a], 0.05)
     for a, actuator in enumerate(ic.ACTUATORS):
-        found = report['inertia'][actuator]['inertia']
-        row(f'{actuator} inertia', found, truth['inertia'][a], 'within 10%',
-            abs(found / truth['inertia'][a] - 1) <= 0.10)
+        within(f'{actuator} inertia', report['inertia'][actuator]['inertia'],
+               truth['inertia'][a], 0.10)
     for a in (0, 1):
         actuator = ic.ACTUATORS[a]
         found = report['motors'][actuator]['dead_band']
         row(f'{actuator} dead band', found, truth['dead_band'][a], 'within 0.3 N m',
             abs(found - truth['dead_band'][a]) <= 0.3)
-    found = report['friction']['motor2']['position_slope']
-    row('motor2 wind-up (N m/rad)', found, truth['windup_j2'], 'within 25%',
-        abs(found / truth['windup_j2'] - 1) <= 0.25)
-    found = report['motors']['motor3']['gain']
-    row('motor3 gain (1 / scale)', found, truth['gain3'], 'within 5%',
-        abs(found / truth['gain3'] - 1) <= 0.05)
+    within('motor2 wind-up (N m/rad)', report['friction']['motor2']['position_slope'],
+           truth['windup_j2'], 0.25)
+    within('motor3 gain (1 / scale)', report['motors']['motor3']['gain'], truth['gain3'], 0.05)
     row('wall time, all four joints (s)', wall_s, WALL_TARGET_S, 'under 600 s',
         wall_s < WALL_TARGET_S)
     # NAC claims 1 and 2 with the identified values against the true ones.
@@ -101,8 +98,7 @@ def main(argv=None) -> None:
               for k, f in (('true', None), ('identified', identified))}
     push = {k: claims.breakaway_force(mode='nac', identified_file=f)
             for k, f in (('true', None), ('identified', identified))}
-    row('NAC claim 1: settling error (mm)', settle['identified'], settle['true'],
-        'within 20%', abs(settle['identified'] / settle['true'] - 1) <= 0.20)
+    within('NAC claim 1: settling error (mm)', settle['identified'], settle['true'], 0.20)
     row('NAC claim 2: push to move 0.5 mm (N)', push['identified'], push['true'],
         'within 20%', math.isfinite(push['identified'])
         and abs(push['identified'] / push['true'] - 1) <= 0.20)
