@@ -48,32 +48,48 @@ def with_corrections(base: IdentifiedParams, values: dict) -> IdentifiedParams:
                    motor4_threshold=values['motor4_threshold'])
 
 
+def planned_segments(experiments: tuple, actuators: tuple, *, lead_m_per_rad: float) -> list:
+    """Return every segment the chosen experiments will run, in order.
+
+    The inertia test's feed-forward and the corrected commands of the motors' check are
+    known only when they run; their placeholders change no target and no duration.
+    """
+    segments = []
+    for experiment in ident_core.EXPERIMENTS:
+        if experiment not in experiments:
+            continue
+        for a in actuators:
+            if experiment == 'motors':
+                segments += ident_core.motor_plan(a, lead_m_per_rad=lead_m_per_rad)
+                segments += ident_core.motor_plan(a, lead_m_per_rad=lead_m_per_rad,
+                                                  levels=ident_core.CHECK_LEVELS[a])
+            elif experiment == 'friction':
+                segments += ident_core.friction_plan(a, lead_m_per_rad=lead_m_per_rad)
+            else:
+                segments += ident_core.inertia_plan(a, lead_m_per_rad=lead_m_per_rad,
+                                                    coulomb_ff=0.0)
+    return segments
+
+
 def planned_seconds(experiments: tuple, actuators: tuple, *, lead_m_per_rad: float) -> float:
     """Return the simulated time the chosen experiments take."""
-    total = 0.0
-    for a in actuators:
-        if 'motors' in experiments:
-            total += sum(s.duration_s for s in ident_core.motor_plan(
-                a, lead_m_per_rad=lead_m_per_rad))
-            total += sum(s.duration_s for s in ident_core.motor_plan(
-                a, lead_m_per_rad=lead_m_per_rad, levels=ident_core.CHECK_LEVELS[a]))
-        if 'friction' in experiments:
-            total += sum(s.duration_s for s in ident_core.friction_plan(
-                a, lead_m_per_rad=lead_m_per_rad))
-        if 'inertia' in experiments:
-            total += sum(s.duration_s for s in ident_core.inertia_plan(
-                a, lead_m_per_rad=lead_m_per_rad, coulomb_ff=0.0))
-    return total
+    return sum(s.duration_s for s in planned_segments(experiments, actuators,
+                                                      lead_m_per_rad=lead_m_per_rad))
 
 
-def run_segments(rig, segments: list, progress=None) -> dict:
-    """Run segments in order; return the samples of the labelled ones by label."""
+def check_limits(rig, segments: list) -> None:
+    """Refuse, before anything moves, an experiment that needs a pose beyond the limits."""
     for segment in segments:
         for q in (segment.target, segment.hand_target):
             if q is not None and not rig.within_limits(q):
                 raise IdentificationError(
                     f'{ACTUATORS[segment.actuator]} {segment.experiment}: the experiment '
                     f'needs joint positions {np.round(q, 3).tolist()} outside the limits')
+
+
+def run_segments(rig, segments: list, progress=None) -> dict:
+    """Run segments in order; return the samples of the labelled ones by label."""
+    check_limits(rig, segments)
     data = {}
     for segment in segments:
         samples = rig.run(segment)
@@ -93,6 +109,7 @@ def run_experiments(rig, experiments: tuple, actuators: tuple, base: IdentifiedP
     found by the sweeps are the inertia test's feed-forward.
     """
     lead = rig.lead_m_per_rad
+    check_limits(rig, planned_segments(experiments, actuators, lead_m_per_rad=lead))
     current = base
     results = {'motors': {}, 'friction': {}, 'inertia': {}}
     if 'motors' in experiments:
