@@ -4,7 +4,7 @@ Everything here is in actuator space (motor1, motor2, motor3 nut travel in N, mo
 the thesis' identified values (ch. 3). Pure numpy: the PyBullet world applies it.
 """
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 import math
 from pathlib import Path
 
@@ -122,16 +122,22 @@ class PlantParams:
     sensor: SensorParams
     breakaway: BreakawayParams = BreakawayParams()
     windup_j2_nm_per_rad: float = 0.0
+    output_offset: np.ndarray = field(default_factory=lambda: np.zeros(N_ACTUATORS))
 
     def windup_j2_nm(self, q2_rad: float) -> float:
         """Return the J2 belt's wind-up torque at q2 (thesis 3.2: not friction; 0 mid-range)."""
         return -self.windup_j2_nm_per_rad * q2_rad
 
     def motor_output(self, command: np.ndarray) -> np.ndarray:
-        """Actuator efforts produced by commanded efforts: saturation, then the motor curve."""
+        """Return the powered actuators' efforts for commands: saturation, curve, offset.
+
+        The amplifiers' output offset is there whenever they are powered, commanded 0 or not
+        (power off: no output at all, the world's business).
+        """
         command = np.clip(np.asarray(command, dtype=float), -self.command_limit,
                           self.command_limit)
-        return np.array([curve(c) for curve, c in zip(self.motor_curves, command)])
+        return np.array([curve(c) for curve, c in zip(self.motor_curves, command)]) \
+            + self.output_offset
 
 
 def _vector(data: dict, key: str, size: int, *, positive: bool = False) -> np.ndarray:
@@ -147,7 +153,7 @@ def _vector(data: dict, key: str, size: int, *, positive: bool = False) -> np.nd
         raise PlantConfigError(f"'{key}' must be finite")
     if positive and np.any(value <= 0.0):
         raise PlantConfigError(f"'{key}' must be positive")
-    if np.any(value < 0.0) and key not in ('bias', 'crosstalk'):
+    if np.any(value < 0.0) and key not in ('bias', 'crosstalk', 'output_offset'):
         raise PlantConfigError(f"'{key}' must not be negative")
     return value
 
@@ -185,12 +191,15 @@ def plant_from_dict(data: dict) -> PlantParams:
         windup = float(data.get('windup_j2_nm_per_rad', 0.0))
         if not (math.isfinite(windup) and windup >= 0.0):
             raise PlantConfigError(f'windup_j2_nm_per_rad must be a number >= 0, got {windup}')
+        offset = (_vector(data, 'output_offset', N_ACTUATORS) if 'output_offset' in data
+                  else np.zeros(N_ACTUATORS))
         return PlantParams(friction=friction, gravity_load_j3_n=gravity, motor_curves=curves,
                            command_limit=_vector(data, 'command_limit', N_ACTUATORS,
                                                  positive=True),
                            rcc=rcc_params,
                            sensor=SensorParams(crosstalk, _vector(sensor, 'bias', 6)),
-                           breakaway=breakaway, windup_j2_nm_per_rad=windup)
+                           breakaway=breakaway, windup_j2_nm_per_rad=windup,
+                           output_offset=offset)
     except KeyError as error:
         raise PlantConfigError(f'missing key {error}') from error
     except TypeError as error:

@@ -153,6 +153,9 @@ class SimNode(Node):
         self.create_service(SetBool, '/adept_sim/hand', self._on_hand)
         self.create_subscription(JointState, '/adept_sim/hand_target', self._on_hand_target,
                                  10)
+        # The amplifiers (thesis 3.1's "motor power turned off"): false cuts every motor's
+        # output (joints free, not braked), true restores it; a reset powers them again.
+        self.create_service(SetBool, '/adept_sim/motor_power', self._on_motor_power)
         self.create_timer(self.get_parameter('diagnostics_period_s').value,
                           self._publish_diagnostics)
         self.waiting_since = time.monotonic()
@@ -455,6 +458,14 @@ class SimNode(Node):
         response.success = True
         return response
 
+    def _on_motor_power(self, request, response):
+        self.world.set_motor_power(request.data)
+        response.message = 'motor power on' if request.data else 'motor power off'
+        if not request.data:
+            self.get_logger().info('motor power off: the joints are free')
+        response.success = True
+        return response
+
     def _on_hand_target(self, msg: JointState) -> None:
         position = arm_values(msg.name, msg.position)
         speed = arm_values(msg.name, msg.velocity)
@@ -515,6 +526,7 @@ class SimNode(Node):
                                 'rcc_locked': self.world.rcc_locked,
                                 'part_grasped': self.world.grasped,
                                 'hand_holding': self.hand.holding,
+                                'motor_power': self.world.powered,
                                 'breakaway_tripped': self.world.breakaway_tripped is not None,
                                 'breakaway_trips': self.world.breakaway_trips,
                                 'breakaway_peak_tangential_n':

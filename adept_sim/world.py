@@ -132,6 +132,7 @@ class AdeptWorld:
         self._breakaway = None            # (free body, tether constraint, saved link masses)
         self.step_count = 0
         self.braked = False
+        self.powered = True
         self.rcc_locked = plant.rcc.locked_at_start
         self._rcc_motors_locked = None          # what the RCC joint motors are set to
         rcc = plant.rcc
@@ -195,6 +196,7 @@ class AdeptWorld:
             self._grasp_part_link()
         self.step_count = 0
         self.braked = False
+        self.powered = True
         self._z_friction_prev_n = 0.0
         self._external = None
         self.last_output = np.zeros(4)
@@ -242,6 +244,10 @@ class AdeptWorld:
     def set_brake(self, braked: bool) -> None:
         """Engage (safe stop: zero effort, joints held) or release the brakes."""
         self.braked = bool(braked)
+
+    def set_motor_power(self, powered: bool) -> None:
+        """Switch the amplifiers on or off (off: no output, the joints free; thesis 3.1)."""
+        self.powered = bool(powered)
 
     def set_rcc_locked(self, locked: bool) -> None:
         """Lock the RCC (rigid) or free it (springs about its rest position)."""
@@ -382,7 +388,7 @@ class AdeptWorld:
     def _substep(self, command: np.ndarray) -> None:
         c = self.client
         state = self.arm_state()
-        if self.braked:
+        if self.braked or not self.powered:
             output = np.zeros(4)
         else:
             output = self.plant.motor_output(command)
@@ -610,8 +616,8 @@ def identification_truth(world: AdeptWorld, q: np.ndarray) -> dict:
     """Return what the identification should find: the plant's values, actuator space.
 
     Coulomb levels, gravity loads (motor 3's, and its share on motor 4 through the screw),
-    apparent inertias at q, the dead bands of motors 1 and 2 and motor 3's gain. For benches
-    and tests only.
+    apparent inertias at q, the dead bands of motors 1 and 2, motor 3's gain, the amplifiers'
+    output offsets. For benches and tests only.
     """
     plant = world.plant
     dead = []
@@ -626,7 +632,8 @@ def identification_truth(world: AdeptWorld, q: np.ndarray) -> dict:
             'dead_band': np.array(dead),
             'gain3': (curve3.output[1] - curve3.output[0])
             / (curve3.command[1] - curve3.command[0]),
-            'windup_j2': plant.windup_j2_nm_per_rad}
+            'windup_j2': plant.windup_j2_nm_per_rad,
+            'output_offset': plant.output_offset.copy()}
 
 
 def part_shapes(client: int, part: Part) -> tuple:

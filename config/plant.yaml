@@ -10,7 +10,7 @@ friction:
   static: [11.6, 5.0, 13.5, 0.40]
   stribeck_velocity: [0.1, 0.1, 0.005, 0.5]
   # J3: viscous friction noticeable even at low speed; J4: viscous friction dominant.
-  viscous: [2.2, 1.0, 40.0, 0.02]
+  viscous: [2.2, 1.0, 40.0, 0.12]
 # Gravity load on joint 3 (N, thesis 3.1.2: 51 N). The URDF's moving mass gives about this
 # already; a counterbalance force makes up any difference. It reaches motor 4 through the
 # nut and bolt as L * 51 N = 0.21 N m (thesis 3.2.2).
@@ -29,6 +29,11 @@ motor_output:
   motor2: {command: [0.0, 2.0, 3.0], output: [0.0, 0.0, 1.0]}
   motor3: {command: [0.0, 0.75], output: [0.0, 1.0]}
   motor4: {command: [0.0, 0.3, 2.7, 2.8, 3.8], output: [0.0, 0.6, 3.0, 4.3, 4.3]}
+# The amplifiers' output offset while powered (N m; N for motor 3), commanded 0 or not.
+# Motor 3 delivers 2.5 N less upward force than its curve: the tracking sweeps of 3.2, which
+# read the commands, see 53.5 N of J3 gravity where the hand test with motor power off sees
+# the true 51 N (thesis 3.2: "between 53 N and 54 N", 51 N in 3.1).
+output_offset: [0.0, 0.0, -2.5, 0.0]
 # Actuator saturation applied to the command (thesis 3.1.2: 38 and 33 N m in software).
 command_limit: [38.0, 33.0, 250.0, 10.0]
 # The RCC below the sensor: lateral springs, tilt about the remote centre, stiff in z.

@@ -247,6 +247,20 @@ def test_sim_refuses_bad_task_variants(node):
     assert len(node.fixture.layers) == 3
 
 
+@pytest.mark.parametrize('node', [sim], indirect=True)
+def test_sim_motor_power_service_switches_the_amplifiers_and_a_reset_restores_them(node):
+    from std_srvs.srv import SetBool
+    response = node._on_motor_power(SetBool.Request(data=False), SetBool.Response())
+    assert response.success and response.message == 'motor power off'
+    assert not node.world.powered
+    node.world.step(np.array([10.0, 10.0, 60.0, 1.0]))
+    assert np.all(node.world.last_output == 0.0) and not node.world.braked
+    assert node._on_reset(*node_reset_args()).success
+    assert node.world.powered
+    node.world.step(np.array([10.0, 10.0, 60.0, 1.0]))
+    assert node.world.last_output[2] > 0.0
+
+
 def node_reset_args():
     from std_srvs.srv import Trigger
     return Trigger.Request(), Trigger.Response()

@@ -23,13 +23,16 @@ def plant_dict():
     return yaml.safe_load(share_file('config/plant.yaml').read_text())
 
 
-def frictionless(plant, *, windup: bool = False):
-    """The plant without friction (and without J2's wind-up unless asked for)."""
+def frictionless(plant, *, windup: bool = False, offset: bool = False):
+    """The plant without friction (without J2's wind-up and the amplifiers' offset unless
+    asked for)."""
     data = plant_dict()
     data['friction'] = {k: ([1.0] * 4 if k == 'stribeck_velocity' else [0.0] * 4)
                         for k in data['friction']}
     if not windup:
         data['windup_j2_nm_per_rad'] = 0.0
+    if not offset:
+        data['output_offset'] = [0.0] * 4
     return plant_from_dict(data)
 
 
@@ -66,6 +69,8 @@ def test_motor_curve_is_odd_and_extrapolates():
     (lambda d: d['motor_output']['motor1'].update(command=[0.0, -1.0, 4.0]), 'increasing'),
     (lambda d: d.pop('rcc'), "missing key 'rcc'"),
     (lambda d: d.update(windup_j2_nm_per_rad=-0.2), 'windup_j2_nm_per_rad must be a number'),
+    (lambda d: d.update(output_offset=[0.0, 0.0, float('inf'), 0.0]),
+     "'output_offset' must be finite"),
 ])
 def test_bad_plant_files_are_refused(edit, message):
     data = copy.deepcopy(plant_dict())
@@ -130,6 +135,22 @@ def test_joint3_output_is_the_command_over_0_75(make_world, plant):
     command = [0.0, 0.0, 60.0, 0.0]
     expected = (60.0 / 0.75 - plant.gravity_load_j3_n) / 18.0
     assert acceleration(world, command, 2) == pytest.approx(expected, rel=0.05)
+
+
+def test_motor3s_offset_is_there_while_powered_and_gone_with_the_power(make_world, plant):
+    """The sweeps' 53.5 N against the power-off 51 N (thesis 3.2): motor 3 gives 2.5 N less."""
+    offset = plant.output_offset[2]
+    assert offset < -1.0
+    world = make_world(frictionless(plant, offset=True), q=POSE_90)
+    hold = [0.0, 0.0, plant.gravity_load_j3_n * 0.75, 0.0]      # the curve's 51 N
+    assert acceleration(world, hold, 2) == pytest.approx(offset / 18.0, rel=0.05)
+    assert world.last_output[2] == pytest.approx(plant.gravity_load_j3_n + offset)
+    world.set_motor_power(False)
+    assert acceleration(world, hold, 2) == pytest.approx(-plant.gravity_load_j3_n / 18.0,
+                                                         rel=0.05)
+    assert np.all(world.last_output == 0.0)
+    world.reset(POSE_90)
+    assert world.powered
 
 
 def test_turning_joint4_with_joint3_held_moves_z_by_the_screw_lead(make_world, ident):
