@@ -90,13 +90,26 @@ def test_a_known_static_load_reads_back_in_the_base_frame(make_world, q):
     processor = FtProcessor(board_config(), seed=0)
     force = np.array([12.0, -7.0, 25.0])
     wrench = read_load(world, processor, force)
-    np.testing.assert_allclose(wrench[:3], force, atol=0.3)
+    # Within the calibration's residual (about 1%) and Bullet's reaction.
+    np.testing.assert_allclose(wrench[:3], force, atol=0.3 + 0.012 * np.linalg.norm(force))
     # Moment about the sensor origin of the force acting at the peg tip. With the RCC locked
     # by joint motors, Bullet's reaction moment deviates by up to ~5% (README, limitations).
     tip, _ = world.link_pose('tcp')
     origin, _ = world.link_pose('jr3_sensor')
     expected = np.cross(tip - origin, force)
     np.testing.assert_allclose(wrench[3:], expected, atol=0.06 * np.linalg.norm(expected))
+
+
+def test_the_vendor_matrix_leaves_the_thesis_calibration_residual():
+    """Thesis ch. 2: calibrated to ~1 N and ~0.5 N m, not exactly; no force reads as moment."""
+    plant = yaml.safe_load(share_file('config/plant.yaml').read_text())
+    crosstalk = np.array(plant['sensor']['crosstalk']).reshape(6, 6)
+    residual = board_config().decoupling @ crosstalk - np.eye(6)
+    force_error = 90.0 * np.abs(residual[:3, :3]).sum(axis=1)      # the 0-90 N gauge
+    torque_error = 20.0 * np.abs(residual[3:, 3:]).sum(axis=1)
+    assert np.all(force_error > 0.3) and np.all(force_error < 1.5)
+    assert np.all(torque_error > 0.1) and np.all(torque_error < 0.7)
+    assert np.all(residual[3:, :3] == 0.0) and np.all(residual[:3, 3:] == 0.0)
 
 
 def test_without_decoupling_the_crosstalk_shows(make_world):
