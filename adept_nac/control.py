@@ -59,6 +59,8 @@ class IdentifiedParams:
     motor4_offset: float
     motor4_threshold: float
     command_limit: np.ndarray
+    motor3_offset: float = 0.0
+    viscous_friction: np.ndarray = None      # fed forward on planned motion only
 
     @classmethod
     def from_dict(cls, data: dict) -> 'IdentifiedParams':
@@ -74,11 +76,16 @@ class IdentifiedParams:
                 motor4_offset=float(data['motor4_offset']),
                 motor4_threshold=float(data['motor4_threshold']),
                 command_limit=finite_vector(data['command_limit'], 4, 'command_limit',
-                                            strictly_positive=True))
+                                            strictly_positive=True),
+                motor3_offset=float(data.get('motor3_offset', 0.0)),
+                viscous_friction=finite_vector(data.get('viscous_friction', [0.0] * 4), 4,
+                                               'viscous_friction', minimum=0.0))
         except KeyError as error:
             raise ControlConfigError(f'identified parameters miss {error}') from error
         if not params.motor3_scale > 0.0:
             raise ControlConfigError('motor3_scale must be positive')
+        if not math.isfinite(params.motor3_offset):
+            raise ControlConfigError('motor3_offset must be finite')
         if not 0.0 <= params.motor4_offset <= params.motor4_threshold:
             raise ControlConfigError('need 0 <= motor4_offset <= motor4_threshold')
         return params
@@ -96,11 +103,12 @@ def motor_correction(desired: np.ndarray, ident: IdentifiedParams) -> np.ndarray
     """Commands that make the motors output the desired actuator efforts (thesis 3.1.3).
 
     Eq. (3.1.7), (3.1.8): dead-band compensation on motors 1 and 2; motor 3 commanded at
-    0.75 of the desired force; motor 4: desired - 0.3 N m above 0.6 N m, half of it below.
+    0.75 of the desired force (less its amplifier's output offset, when one is identified);
+    motor 4: desired - 0.3 N m above 0.6 N m, half of it below.
     """
     desired = np.asarray(desired, dtype=float)
     command = desired + ident.dead_band * np.sign(desired)
-    command[2] = ident.motor3_scale * desired[2]
+    command[2] = ident.motor3_scale * (desired[2] - ident.motor3_offset)
     tau4 = desired[3]
     if abs(tau4) >= ident.motor4_threshold:
         command[3] = tau4 - math.copysign(ident.motor4_offset, tau4)
@@ -119,7 +127,7 @@ def corrected_output(command: np.ndarray, ident: IdentifiedParams) -> np.ndarray
     command = np.asarray(command, dtype=float)
     dead = np.asarray(ident.dead_band, dtype=float)
     output = np.sign(command) * np.maximum(np.abs(command) - dead, 0.0)
-    output[2] = command[2] / ident.motor3_scale
+    output[2] = command[2] / ident.motor3_scale + ident.motor3_offset
     c4, threshold, offset = command[3], ident.motor4_threshold, ident.motor4_offset
     if abs(c4) >= threshold - offset:
         output[3] = c4 + math.copysign(offset, c4)

@@ -50,8 +50,8 @@ COULOMB_FIT_FROM = (4.0, 1.0, 2.0, 1.0)
 # motor 1, +35% at 0.006 rad and 2 Hz, +5% at 0.024 rad, +3% at 0.03 rad and 1.5 Hz, +1.4% at
 # 0.06 rad and 1 Hz; motor 2 +1.8% at 0.024 rad and 3 Hz, +0.9% at 0.06 rad and 1.5 Hz;
 # measured offline), slow enough that motor 1's command stays well below its 38 N m limit.
-SINE_HZ = (1.0, 1.5, 2.0, 5.0)
-SINE_AMPLITUDE = (0.06, 0.06, 0.006, 0.06)       # rad, rad, m, rad
+SINE_HZ = (1.0, 1.5, 2.0, 2.0)
+SINE_AMPLITUDE = (0.06, 0.06, 0.006, 0.2)        # rad, rad, m, rad
 SINE_SETTLE_S = 1.0
 SINE_PERIODS = 6
 # A positioning move ends when the joints are within SETTLED_TOLERANCE of its target (rad,
@@ -86,6 +86,7 @@ class Segment:
     hand_target: tuple = None       # joint positions the hand moves the tool toward
     hand_speed: tuple = None        # at these joint speeds
     positioning: bool = False       # ends once settled at target (duration_s: at least)
+    power_off: bool = False         # the amplifiers off (thesis 3.1's gravity level)
 
 
 def positioning(target: tuple, speed: tuple, experiment: str, actuator: int, *,
@@ -196,7 +197,8 @@ def inertia_plan(actuator: int, *, lead_m_per_rad: float, coulomb_ff: float) -> 
 # --- motor output characterization (thesis 3.1) ------------------------------------------------
 # Command levels per actuator (N m; N for motor 3), chosen so the sensor (85 N) never
 # saturates: the force on the hand is the output less the gravity load, +- the friction. 0 is
-# the power-off level (motors 3 and 4: their gravity load, eq. 3.1.1 with no output).
+# the power-off level, run with the amplifiers off (motors 3 and 4: their gravity load, eq.
+# 3.1.1 with no output; a powered amplifier's output offset would read as load).
 MOTOR_LEVELS = {
     0: (0.0, 2.0, 3.5, 5.0, 8.0, 12.0, 18.0, -3.5, -8.0),
     1: (0.0, 1.0, 2.5, 3.5, 5.0, 8.0, 12.0, -2.5, -8.0),
@@ -206,6 +208,9 @@ MOTOR_LEVELS = {
 # The corrected curves are checked at these desired outputs (the thesis repeated 3.1 with the
 # corrections on: "output vs desired" should be the identity).
 CHECK_LEVELS = {0: (4.0, 10.0), 1: (3.0, 8.0), 2: (30.0, 70.0), 3: (0.4, 1.5)}
+# Viscous friction is written for J4 only (its sweeps' slope; thesis 3.3: viscous-dominated),
+# which the controller feeds forward on planned motion; elsewhere Coulomb alone, as the thesis.
+VISCOUS_FEED_FORWARD = 3
 HAND_SPEED = (0.1, 0.1, 0.01, 0.5)        # the hand's quasi-static speed (rad/s, m/s)
 HAND_TRAVEL = (0.12, 0.12, 0.012, 0.6)    # per sweep
 SENSOR_LIMIT_N = 85.0                     # the JR3's force range (ft_sensor saturation)
@@ -248,7 +253,8 @@ def motor_plan(actuator: int, *, lead_m_per_rad: float, levels=None,
         for name, end in (('+', ends[0]), ('-', ends[1])):
             segments.append(Segment(f'{label}/{level:g}/{name}', raw, segments[0].target,
                                     segments[0].speed, sweep_s + 0.25, 'motors', actuator,
-                                    hand=True, hand_target=end, hand_speed=tuple(speed)))
+                                    hand=True, hand_target=end, hand_speed=tuple(speed),
+                                    power_off=level == 0.0))
     segments.append(positioning(_joint_target(psi0, lead_m_per_rad), segments[0].speed,
                                 'motors', actuator))
     return segments
@@ -286,7 +292,8 @@ class MotorResult:
     gravity: float
     gain: float                 # output per command above the dead band (motor 3: 1/scale)
     dead_band: float            # command below which nothing comes out (motors 1, 2)
-    offset: float = 0.0         # motor 4: output - command in its linear range
+    offset: float = 0.0         # motor 3: output at command 0, powered; motor 4: output -
+    #                             command in its linear range
     saturation: float = 0.0     # motor 4: the largest output
     check: tuple = ()           # (desired, output) with the corrections on
 
@@ -360,7 +367,12 @@ def fit_motor(actuator: int, rows: list) -> MotorResult:
         gain, intercept = np.polyfit(c[live], out[live], 1)
         dead_band = max(-intercept / gain, 0.0)
     elif actuator == 2:
-        gain = float(np.sum(c * out) / np.sum(c * c))     # a line through the origin
+        # A line, its intercept the powered amplifier's output offset (the levels' outputs
+        # are measured against the power-off load, which has none).
+        live = c > 0.0
+        if np.count_nonzero(live) < 2:
+            raise IdentificationError('motor3 motors: too few powered levels')
+        gain, offset = np.polyfit(c[live], out[live], 1)
     else:
         # Motor 4: a +offset in its mid range, saturated at the top.
         saturation = float(out.max())
@@ -377,6 +389,7 @@ def corrections(motors: dict, base: IdentifiedParams) -> dict:
     """identified.yaml's correction fields from the fits (eq. 3.1.7, 3.1.8 and 3.1.3)."""
     dead = list(map(float, base.dead_band))
     values = {'motor3_scale': float(base.motor3_scale),
+              'motor3_offset': float(base.motor3_offset),
               'motor4_offset': float(base.motor4_offset),
               'motor4_threshold': float(base.motor4_threshold)}
     for actuator, result in motors.items():
@@ -384,6 +397,7 @@ def corrections(motors: dict, base: IdentifiedParams) -> dict:
             dead[actuator] = round(result.dead_band, 3)
         elif actuator == 2:
             values['motor3_scale'] = round(1.0 / result.gain, 4)
+            values['motor3_offset'] = round(result.offset, 2)
         else:
             values['motor4_offset'] = round(result.offset, 3)
             # Below the offset line's start the output is about twice the command (thesis:
@@ -604,11 +618,12 @@ def updated_identified(base: dict, *, motors: dict = None, friction: dict = None
     conservative (the thesis' choice, 3.2): never over-compensate. The Coulomb value is the
     lowest credible one (the fitted line's intercept or the least friction measured,
     whichever is lower) and a gravity load the smaller of the power-off and the sweeps'
-    values, rounded toward zero to 0.1 N (0.01 N m): compensation a little short is safe,
-    too much is not.
+    values, rounded toward zero to 0.1 N (0.01 N m), J4's viscous coefficient rounded down
+    to 0.01: compensation a little short is safe, too much is not.
     """
     data = dict(base)
     coulomb = list(map(float, data['coulomb_friction']))
+    viscous = list(map(float, data.get('viscous_friction', [0.0] * 4)))
     gravity = list(map(float, data['gravity_load']))
     inertias = list(map(float, data['inertia']))
     if motors:
@@ -624,6 +639,9 @@ def updated_identified(base: dict, *, motors: dict = None, friction: dict = None
         coulomb[actuator] = round(max(value, 0.0), 4)
         if actuator >= 2:          # only J3 and J4 carry a gravity load (the SCARA's axes)
             loads.setdefault(actuator, []).append(result.load)
+        if actuator == VISCOUS_FEED_FORWARD:
+            viscous[actuator] = round(math.floor(max(result.viscous, 0.0) / 0.01) * 0.01
+                                      if conservative else result.viscous, 4)
     for actuator, values in loads.items():
         step = 0.1 if actuator == 2 else 0.01
         if conservative:
@@ -634,5 +652,6 @@ def updated_identified(base: dict, *, motors: dict = None, friction: dict = None
             gravity[actuator] = round(float(np.mean(values)), 4)
     for actuator, result in (inertia or {}).items():
         inertias[actuator] = round(result.inertia, 5)
-    data.update(coulomb_friction=coulomb, gravity_load=gravity, inertia=inertias)
+    data.update(coulomb_friction=coulomb, gravity_load=gravity, inertia=inertias,
+                viscous_friction=viscous)
     return data

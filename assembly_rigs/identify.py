@@ -44,7 +44,9 @@ def _unit(actuator: int, value: float) -> np.ndarray:
 def with_corrections(base: IdentifiedParams, values: dict) -> IdentifiedParams:
     """Return the parameters with new motor corrections (what commands are read with)."""
     return replace(base, dead_band=np.asarray(values['dead_band'], float),
-                   motor3_scale=values['motor3_scale'], motor4_offset=values['motor4_offset'],
+                   motor3_scale=values['motor3_scale'],
+                   motor3_offset=values.get('motor3_offset', base.motor3_offset),
+                   motor4_offset=values['motor4_offset'],
                    motor4_threshold=values['motor4_threshold'])
 
 
@@ -175,6 +177,7 @@ class OfflineRig:
         cycle.request_gains(default_pd_gains(max_joint_velocity=list(segment.speed)))
         cycle.request_mode('raw')
         cycle.push_joint_target(self.loop.now_ns, segment.target)
+        world.set_motor_power(not segment.power_off)
         if segment.hand:
             self.hand.grab()
             if segment.hand_target is not None:
@@ -238,6 +241,7 @@ class GraphRig:
             self.node.close()
             raise
         self.holding = False
+        self.power_off = False
 
     def within_limits(self, q) -> bool:
         """Whether joint positions are inside the robot's limits."""
@@ -255,6 +259,9 @@ class GraphRig:
         if segment.hand != self.holding:
             node.set_hand(segment.hand, what=what)
             self.holding = segment.hand
+        if segment.power_off != self.power_off:
+            self.power_off = segment.power_off      # first: a Ctrl-C in the call powers on
+            node.set_motor_power(not segment.power_off, what=what)
         start_ns = node.latest_stamp_ns
         node.send_joint_target(segment.target)
         if segment.hand and segment.hand_target is not None:
@@ -274,9 +281,11 @@ class GraphRig:
                           self.model.coupling)
 
     def close(self) -> None:
-        """Let go, put the controller back as it was (mode, PD speeds; raw off), leave."""
+        """Power on, let go, put the controller back (mode, PD speeds; raw off), leave."""
         self.node.restoring = True          # also after Ctrl-C
         try:
+            if self.power_off:
+                self.node.set_motor_power(True, what='the end')
             if self.holding:
                 self.node.set_hand(False, what='the end')
             self.node.set_controller(mode=self.original_mode or 'nac', raw=RawSettings(),
@@ -499,9 +508,11 @@ def summary(report: dict, data: dict) -> str:
         lines.append(f'{name:9}' + ''.join(
             [cell(m, k) for k in ('gravity', 'gain', 'dead_band', 'offset')]
             + [cell(f, k) for k in ('coulomb', 'viscous', 'load')] + [cell(i, 'inertia')]))
-    lines.append(f"written: coulomb_friction {data['coulomb_friction']}, gravity_load "
+    lines.append(f"written: coulomb_friction {data['coulomb_friction']}, viscous_friction "
+                 f"{data.get('viscous_friction')}, gravity_load "
                  f"{data['gravity_load']}, inertia {data['inertia']}, dead_band "
-                 f"{data['dead_band']}, motor3_scale {data['motor3_scale']}, motor4_offset "
+                 f"{data['dead_band']}, motor3_scale {data['motor3_scale']}, motor3_offset "
+                 f"{data.get('motor3_offset', 0.0)}, motor4_offset "
                  f"{data['motor4_offset']}, motor4_threshold {data['motor4_threshold']}")
     lines.append(f"sim time {report['sim_time_s']} s, wall time {report['wall_time_s']} s")
     return '\n'.join(lines)

@@ -48,6 +48,7 @@ class IdentifyNode(Node):
         self.target_pub = self.create_publisher(JointState, '/nac/joint_target', 10)
         self.hand_pub = self.create_publisher(JointState, '/adept_sim/hand_target', 10)
         self.hand_client = self.create_client(SetBool, '/adept_sim/hand')
+        self.power_client = self.create_client(SetBool, '/adept_sim/motor_power')
         self.wrench_layouts = {BASE_FRAME: wrench_stamped_layout(BASE_FRAME)}
         self.parameters = self.create_client(
             SetParametersAtomically, f'/{CONTROLLER_NODE}/set_parameters_atomically')
@@ -174,15 +175,22 @@ class IdentifyNode(Node):
 
     def set_hand(self, hold: bool, *, what: str) -> None:
         """Have the simulator's hand hold the tool where it is, or let go."""
+        self._switch(self.hand_client, hold, what)
+
+    def set_motor_power(self, on: bool, *, what: str) -> None:
+        """Switch the simulator's amplifiers on or off (off: the joints free)."""
+        self._switch(self.power_client, on, what)
+
+    def _switch(self, client, value: bool, what: str) -> None:
         deadline = time.monotonic() + SERVICE_TIMEOUT_S
-        while not self.hand_client.service_is_ready():
+        while not client.service_is_ready():
             if time.monotonic() > deadline:
-                raise IdentificationError(f'{what}: /adept_sim/hand is not available')
+                raise IdentificationError(f'{what}: {client.srv_name} is not available')
             self.spin_once(0.05)
-        response = self._call(self.hand_client, SetBool.Request(data=bool(hold)),
-                              f'{what}: /adept_sim/hand did not answer')
+        response = self._call(client, SetBool.Request(data=bool(value)),
+                              f'{what}: {client.srv_name} did not answer')
         if not response.success:
-            raise IdentificationError(f'{what}: the hand: {response.message}')
+            raise IdentificationError(f'{what}: {client.srv_name}: {response.message}')
 
     def send_hand_target(self, q, speed) -> None:
         """Move the held tool along the joint-space path toward q at these joint speeds."""

@@ -1,5 +1,6 @@
 """Robot identification (thesis ch. 3): the pure analysis, the raw mode, the hand, the CLI."""
 
+from dataclasses import replace
 import math
 
 from hypothesis import given, settings, strategies as st
@@ -102,8 +103,11 @@ def test_motor_fits_find_dead_band_gain_offset_and_saturation(ident):
     # A load at the pose (motor 2's belt wind-up) is the power-off level's, not a dead band.
     r2 = ic.fit_motor(1, motor_rows(dead(2.0), ic.MOTOR_LEVELS[1], gravity=-0.31))
     assert r2.dead_band == pytest.approx(2.0) and r2.gravity == pytest.approx(-0.31)
-    r3 = ic.fit_motor(2, motor_rows(lambda c: c / 0.75, ic.MOTOR_LEVELS[2], gravity=51.0))
+    # Motor 3's amplifier offset (powered levels only): the intercept, not a wrong gain.
+    r3 = ic.fit_motor(2, motor_rows(lambda c: c / 0.75 - 2.5 if c else 0.0,
+                                    ic.MOTOR_LEVELS[2], gravity=51.0))
     assert r3.gain == pytest.approx(1 / 0.75) and r3.gravity == pytest.approx(51.0)
+    assert r3.offset == pytest.approx(-2.5)
 
     def motor4(c):
         m = abs(c)
@@ -114,14 +118,17 @@ def test_motor_fits_find_dead_band_gain_offset_and_saturation(ident):
     values = ic.corrections({0: r1, 2: r3, 3: r4}, ident)
     assert values['dead_band'][0] == pytest.approx(3.0)
     assert values['motor3_scale'] == pytest.approx(0.75)
+    assert values['motor3_offset'] == pytest.approx(-2.5)
     assert (values['motor4_offset'], values['motor4_threshold']) == (0.3, 0.6)
     with pytest.raises(ic.IdentificationError, match='power-off'):
         ic.fit_motor(2, motor_rows(lambda c: c, (10.0, 20.0)))
 
 
 @settings(max_examples=200, deadline=None)
-@given(st.lists(st.floats(-30.0, 30.0, allow_nan=False), min_size=4, max_size=4))
-def test_corrected_output_inverts_the_motor_correction(ident, desired):
+@given(st.lists(st.floats(-30.0, 30.0, allow_nan=False), min_size=4, max_size=4),
+       st.floats(-5.0, 5.0, allow_nan=False))
+def test_corrected_output_inverts_the_motor_correction(ident, desired, motor3_offset):
+    ident = replace(ident, motor3_offset=motor3_offset)
     desired = np.array(desired)
     desired[2] *= 5.0
     command = motor_correction(desired, ident)

@@ -32,9 +32,25 @@ def test_all_four_joints_identified_within_the_figures(ident):
     for a in (0, 1):
         assert abs(motors[a].dead_band - true['dead_band'][a]) < 0.3, a
     assert motors[2].gain == pytest.approx(true['gain3'], rel=0.05)
+    assert motors[2].offset == pytest.approx(true['output_offset'][2], abs=0.5)
     # J2's wind-up (thesis 3.2) seen as the sweeps' slope, not as friction.
     assert friction[1].position_slope == pytest.approx(true['windup_j2'], rel=0.25)
     # The corrections found make the output what was desired (the thesis' repeat of 3.1).
     for a in range(4):
         for desired, output in motors[a].check:
             assert output == pytest.approx(desired, rel=0.05, abs=0.05), (a, desired)
+
+
+def test_sweeps_read_with_the_thesis_corrections_see_more_gravity_than_power_off(ident):
+    """Thesis 3.2: 53-54 N in the sweeps, 51 N with the power off; here motor 3's amplifier
+    offset, which the thesis' corrections do not know, makes the difference."""
+    rig = OfflineRig(seed=4212, noise=True)
+    try:
+        results = run_experiments(rig, ('friction',), (2,), ident)
+        true = identification_truth(rig.loop.world, np.array(ic.START_Q))
+    finally:
+        rig.close()
+    assert ident.motor3_offset == 0.0
+    sweeps = results['friction'][2].load
+    assert sweeps == pytest.approx(true['gravity'][2] - true['output_offset'][2], abs=0.6)
+    assert sweeps - true['gravity'][2] > 2.0
