@@ -24,7 +24,7 @@ from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.messages import (all_finite, arm_values, decode_wrench,
                                        parse_joint_state, stamp_to_ns, yaw_of)
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
-                                   refuse, run_node, wall_timer)
+                                   refuse, run_node, STOP_GIVE_UP_S, wall_timer)
 from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from adept_common.stamp_sync import StampSync
 from adept_nac.admittance import AdmittanceGains, DEFAULT_ADMITTANCE, ForceOverride
@@ -293,7 +293,7 @@ class ControllerNode(Node):
 
 def main(args=None) -> None:
     """Entry point of the nac_controller executable."""
-    run_node(ControllerNode, args, name='nac_controller')
+    run_node(ControllerNode, args, name='nac_controller', give_up_after_s=STOP_GIVE_UP_S)
 
 
 if __name__ == '__main__':

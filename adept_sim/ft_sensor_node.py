@@ -18,7 +18,7 @@ from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.messages import parse_joint_state, parse_wrench
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
-                                   refuse, run_node, wall_timer)
+                                   refuse, run_node, STOP_GIVE_UP_S, wall_timer)
 from adept_common.ros.qos import LOCKSTEP_QOS
 from adept_common.stamp_sync import StampSync
 from adept_sim.ft_processing import (FtConfig, FtConfigError, FtProcessor, rotation_z,
@@ -176,7 +176,7 @@ class FtSensorNode(Node):
 
 def main(args=None) -> None:
     """Entry point of the ft_sensor executable."""
-    run_node(FtSensorNode, args, name='ft_sensor')
+    run_node(FtSensorNode, args, name='ft_sensor', give_up_after_s=STOP_GIVE_UP_S)
 
 
 if __name__ == '__main__':

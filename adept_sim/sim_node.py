@@ -37,7 +37,7 @@ from adept_common.robot import HOME_Q, JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
 from adept_common.ros.messages import arm_values, joint_order, stamp_to_ns
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
-                                   refuse, run_node)
+                                   refuse, run_node, STOP_GIVE_UP_S)
 from adept_common.ros.params import declare_param_set, param_set_values
 from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 from adept_common.timebase import seconds_to_ns, split_ns
@@ -546,7 +546,7 @@ class SimNode(Node):
 def main(args=None) -> None:
     """Entry point of the adept_sim executable."""
     run_node(SimNode, args, spin=lambda node, executor, keep: node.spin(executor, keep),
-             name='adept_sim')
+             name='adept_sim', give_up_after_s=STOP_GIVE_UP_S)
 
 
 if __name__ == '__main__':

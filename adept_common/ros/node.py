@@ -6,9 +6,12 @@ loop to stop, so a node stops between callbacks, destroys itself while its conte
 and finishes what it owns (a bag, a result). A start-up error prints one line, exit 1.
 """
 
+import faulthandler
+import os
 import signal
 import sys
 import threading
+import time
 from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -27,6 +30,9 @@ EXIT_STARTUP_ERROR = 1
 # bringup writes why it stops the graph (a child that died) into the file this variable
 # names; the supervisor puts it in a running assembly's final result.
 STOP_REASON_ENV = 'FGA_STOP_REASON_FILE'
+# How long a node that owns no file may take to stop after SIGINT or SIGTERM (StopRequest);
+# below bringup's 5 s grace before SIGTERM.
+STOP_GIVE_UP_S = 3.0
 
 
 def describe(text: str, *, read_only: bool = False, low: float = None, high: float = None,
@@ -105,22 +111,48 @@ def publish_diagnostics(node: Node, publisher, status: DiagnosticStatus) -> None
 
 
 class StopRequest:
-    """Set by SIGINT or SIGTERM: the spin loop ends at its next turn (no exception)."""
+    """Set by SIGINT or SIGTERM: the spin loop ends at its next turn (no exception).
 
-    def __init__(self) -> None:
+    give_up_after_s (for nodes that own no file): if the process is still stopping that long
+    after the signal, it says so on stderr with every thread's stack and exits 0, rather than
+    waiting for bringup's SIGKILL. A watcher thread learns of the signal through the wakeup
+    fd, so this works even when the main thread is stuck in C code and the Python handler
+    never runs (nac_controller's stop hung so in two full test runs, not reproduced alone).
+    """
+
+    def __init__(self, give_up_after_s: float = None, name: str = 'node') -> None:
         self.event = threading.Event()
         self.signal = None
+        self.give_up_after_s = give_up_after_s
+        self.name = name
 
     def install(self) -> 'StopRequest':
         """Handle SIGINT and SIGTERM by asking to stop (main thread only)."""
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(sig, self._on_signal)
+            if self.give_up_after_s is not None:
+                read_fd, write_fd = os.pipe()
+                os.set_blocking(write_fd, False)
+                signal.set_wakeup_fd(write_fd)
+                threading.Thread(target=self._watch, args=(read_fd,), daemon=True,
+                                 name='stop_watchdog').start()
         return self
 
     def _on_signal(self, signum, frame) -> None:
         self.signal = signum
         self.event.set()
+
+    def _watch(self, read_fd: int) -> None:
+        signum = os.read(read_fd, 1)[0]
+        self.signal = self.signal or signum
+        self.event.set()
+        time.sleep(self.give_up_after_s)
+        print(f'{self.name}: still stopping {self.give_up_after_s:g} s after '
+              f'{signal.Signals(signum).name}; exiting (stacks follow)', file=sys.stderr,
+              flush=True)
+        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+        os._exit(0)
 
     def running(self) -> bool:
         """Whether to keep spinning: no stop asked and the context still valid."""
@@ -168,10 +200,11 @@ def check_params_files(args=None) -> None:
                              'ros__parameters: {name: value}" at the top level')
 
 
-def init_quietly(args=None) -> StopRequest:
+def init_quietly(args=None, *, give_up_after_s: float = None,
+                 name: str = 'node') -> StopRequest:
     """Initialise rclpy without its signal handlers and install ours; return the request."""
     check_params_files(args)
-    stop = StopRequest().install()
+    stop = StopRequest(give_up_after_s, name).install()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     return stop
 
@@ -186,16 +219,16 @@ def startup_error(name: str, error: BaseException) -> None:
 
 def run_node(factory: Callable[[], Node], args=None,
              spin: Callable[[Node, object, Callable[[], bool]], None] = None,
-             name: str = None) -> None:
+             name: str = None, give_up_after_s: float = None) -> None:
     """Run a node the Jazzy way: init, create, spin an EventsExecutor, clean up in finally.
 
     SIGINT or SIGTERM ends the spin quietly (exit 0); bad parameters at start-up print one
-    line naming the problem (exit 1).
+    line naming the problem (exit 1). give_up_after_s: see StopRequest.
     """
     from rclpy.experimental import EventsExecutor
     name = name or getattr(factory, '__name__', 'node')
     try:
-        stop = init_quietly(args)
+        stop = init_quietly(args, give_up_after_s=give_up_after_s, name=name)
     except STARTUP_ERRORS as error:
         startup_error(name, error)
     node = None

@@ -1,0 +1,56 @@
+"""A node that owns no file gives up a stop that hangs (StopRequest's give_up_after_s)."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+pytestmark = pytest.mark.unit
+
+HUNG_STOP = """
+import sys, time
+from adept_common.ros.node import StopRequest
+give_up = float(sys.argv[1]) if len(sys.argv) > 1 else None
+stop = StopRequest(give_up, 'hung_node').install()
+print('ready', flush=True)
+while not stop.event.is_set():
+    time.sleep(0.01)
+time.sleep(30.0)          # a clean-up that never ends
+"""
+
+
+def start(*args):
+    process = subprocess.Popen([sys.executable, '-c', HUNG_STOP, *args], stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True, env=dict(os.environ))
+    assert process.stdout.readline().strip() == 'ready'
+    return process
+
+
+def test_a_hung_stop_exits_after_its_grace_and_says_so():
+    process = start('0.5')
+    try:
+        started = time.monotonic()
+        process.send_signal(signal.SIGINT)
+        code = process.wait(timeout=10.0)
+        took = time.monotonic() - started
+        stderr = process.stderr.read()
+    finally:
+        process.kill()
+        process.wait()
+    assert code == 0 and took >= 0.5
+    assert 'hung_node: still stopping 0.5 s after SIGINT; exiting (stacks follow)' in stderr
+    assert 'in <module>' in stderr                    # the main thread's stack
+
+
+def test_without_a_grace_the_hung_stop_waits():
+    process = start()
+    try:
+        process.send_signal(signal.SIGTERM)
+        with pytest.raises(subprocess.TimeoutExpired):
+            process.wait(timeout=1.5)
+    finally:
+        process.kill()
+        process.wait()
