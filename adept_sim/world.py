@@ -617,7 +617,7 @@ def identification_truth(world: AdeptWorld, q: np.ndarray) -> dict:
 
     Coulomb levels, gravity loads (motor 3's, and its share on motor 4 through the screw),
     apparent inertias at q, the dead bands of motors 1 and 2, motor 3's gain, the amplifiers'
-    output offsets. For benches and tests only.
+    output offsets, the viscous coefficients. For benches and tests only.
     """
     plant = world.plant
     dead = []
@@ -633,7 +633,8 @@ def identification_truth(world: AdeptWorld, q: np.ndarray) -> dict:
             'gain3': (curve3.output[1] - curve3.output[0])
             / (curve3.command[1] - curve3.command[0]),
             'windup_j2': plant.windup_j2_nm_per_rad,
-            'output_offset': plant.output_offset.copy()}
+            'output_offset': plant.output_offset.copy(),
+            'viscous': plant.friction.viscous.copy()}
 
 
 def part_shapes(client: int, part: Part) -> tuple:

@@ -3,11 +3,12 @@
 Starts bringup in its own ROS domain, runs `identify all` against it (ROS only, sensor noise
 on), and compares what it wrote with the plant's ground truth (config/plant.yaml and the
 multibody's inertias): Coulomb friction within 10%, gravity within 5%, inertias within 10%,
-dead bands within 0.3 N m, the J3 gain within 5% (and J2's wind-up, within 25%: a figure
-of this repository, not the issue's), all four joints in under 10 minutes of
-wall time. Then NAC claims 1 and 2 (bench/nac_claims.py) with the identified file against
-the same claims with the true values (config/identified.yaml: the thesis' values, which the
-plant is built from): within 20%. `--offline` runs the experiments on the closed loop
+dead bands within 0.3 N m, the J3 gain within 5% (and J2's wind-up and J4's viscous
+coefficient within 25%, motor 3's amplifier offset within 0.5 N: figures of this
+repository, not the issue's), all four joints in under 10 minutes of wall time. Then NAC
+claims 1 and 2 (bench/nac_claims.py) with the identified file against the same claims with
+the true values (config/identified.yaml: the thesis' values, which the plant is built
+from): within 20%. `--offline` runs the experiments on the closed loop
 instead. Prints the table, then one JSON line.
 """
 
@@ -90,6 +91,11 @@ def main(argv=None) -> None:
     within('motor2 wind-up (N m/rad)', report['friction']['motor2']['position_slope'],
            truth['windup_j2'], 0.25)
     within('motor3 gain (1 / scale)', report['motors']['motor3']['gain'], truth['gain3'], 0.05)
+    found = report['motors']['motor3']['offset']
+    row('motor3 amplifier offset (N)', found, truth['output_offset'][2], 'within 0.5 N',
+        abs(found - truth['output_offset'][2]) <= 0.5)
+    within('motor4 viscous (N m s/rad)', report['friction']['motor4']['viscous'],
+           truth['viscous'][3], 0.25)
     row('wall time, all four joints (s)', wall_s, WALL_TARGET_S, 'under 600 s',
         wall_s < WALL_TARGET_S)
     # NAC claims 1 and 2 with the identified values against the true ones.
@@ -114,6 +120,9 @@ def main(argv=None) -> None:
         'gravity_power_off': [round(report['motors'][a]['gravity'], 3) for a in ic.ACTUATORS],
         'dead_band': [round(report['motors'][a]['dead_band'], 3) for a in ic.ACTUATORS[:2]],
         'motor3_gain': round(report['motors']['motor3']['gain'], 4),
+        'motor3_offset_n': round(report['motors']['motor3']['offset'], 3),
+        'motor4_viscous': round(report['friction']['motor4']['viscous'], 4),
+        'gravity_sweeps': [round(report['friction'][a]['load'], 3) for a in ic.ACTUATORS],
         'motor2_windup_nm_per_rad': round(report['friction']['motor2']['position_slope'], 4),
         'claim1_settling_mm': {k: round(v, 4) for k, v in settle.items()},
         'claim2_push_n': {k: round(v, 3) for k, v in push.items()},
