@@ -382,7 +382,7 @@ def fit_motor(actuator: int, rows: list) -> MotorResult:
         gain, intercept = np.polyfit(c[mid], out[mid], 1)
         offset = float(np.mean(out[mid] - c[mid]))
     return MotorResult(actuator, points, float(gravity), float(gain), float(dead_band),
-                       offset, saturation)
+                       float(offset), float(saturation))
 
 
 def corrections(motors: dict, base: IdentifiedParams) -> dict:

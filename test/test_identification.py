@@ -108,6 +108,8 @@ def test_motor_fits_find_dead_band_gain_offset_and_saturation(ident):
                                     ic.MOTOR_LEVELS[2], gravity=51.0))
     assert r3.gain == pytest.approx(1 / 0.75) and r3.gravity == pytest.approx(51.0)
     assert r3.offset == pytest.approx(-2.5)
+    assert all(type(getattr(r, f)) is float for r in (r1, r2, r3)
+               for f in ('gravity', 'gain', 'dead_band', 'offset', 'saturation'))
 
     def motor4(c):
         m = abs(c)

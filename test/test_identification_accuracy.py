@@ -7,10 +7,13 @@ through the graph).
 
 import numpy as np
 import pytest
+import yaml
 
+from adept_common.resources import share_file
 from adept_nac import identification as ic
+from adept_nac.control import IdentifiedParams
 from adept_sim.world import identification_truth
-from assembly_rigs.identify import OfflineRig, run_experiments
+from assembly_rigs.identify import identified_yaml, OfflineRig, run_experiments
 
 pytestmark = pytest.mark.closed_loop
 
@@ -39,6 +42,14 @@ def test_all_four_joints_identified_within_the_figures(ident):
     for a in range(4):
         for desired, output in motors[a].check:
             assert output == pytest.approx(desired, rel=0.05, abs=0.05), (a, desired)
+    # The file written from them is the schema the controller loads.
+    base = yaml.safe_load(share_file('config/identified.yaml').read_text())
+    data = ic.updated_identified(base, motors=motors, friction=friction, inertia=inertia)
+    text = identified_yaml(data, {'experiments': list(ic.EXPERIMENTS),
+                                  'actuators': list(ic.ACTUATORS), 'conservative': True})
+    loaded = IdentifiedParams.from_dict(yaml.safe_load(text))
+    assert loaded.motor3_offset == pytest.approx(true['output_offset'][2], abs=0.5)
+    assert loaded.viscous_friction[3] == pytest.approx(true['viscous'][3], rel=0.25)
 
 
 def test_sweeps_read_with_the_thesis_corrections_see_more_gravity_than_power_off(ident):
