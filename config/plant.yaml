@@ -45,8 +45,10 @@ rcc:
   locked_at_start: true
 # The break-away device between the tool changer and the JR3 (thesis ch. 2): a tangential
 # force or a bending moment through it above these disengages the lower end-effector, which
-# then dangles on its tether. Above the largest loads of the seeded assemblies (measured:
-# 151 N and 35 N m, the clutch under ifc), far below what would damage the stack.
+# then dangles on its tether. Above the largest loads of the seeded assemblies before the
+# amplifier offset and J4's viscous friction (measured: 151 N and 35 N m, the clutch under
+# ifc); with them the clutch's NAC + locked RCC search trips it on 2 of 30 seeds (257 and
+# 269 N). Far below what would damage the stack.
 # A detent must be pushed over for duration_s: the contact solver's one-step spikes (257 N for
 # 1 ms, a key's corner on a plate's rim in the peg-in-maze) are no load it feels.
 breakaway:
