@@ -182,7 +182,7 @@ class AdmittanceController:
         psi_dot = model.coupling.actuator_positions(qd + planned)
         friction_ff = self.ident.coulomb_friction \
             * np.clip(psi_dot / FRICTION_FF_VELOCITY, -1.0, 1.0)
-        if v_attr.any() and self.ident.viscous_friction is not None:
+        if v_attr.any():
             # Viscous friction along the planned motion only (J4's, thesis 3.3): fed back on
             # the measured velocity it would be negative damping.
             friction_ff = friction_ff + self.ident.viscous_friction \

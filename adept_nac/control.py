@@ -60,7 +60,7 @@ class IdentifiedParams:
     motor4_threshold: float
     command_limit: np.ndarray
     motor3_offset: float = 0.0
-    viscous_friction: np.ndarray = None      # fed forward on planned motion only
+    viscous_friction: np.ndarray = field(default_factory=lambda: np.zeros(4))  # planned only
 
     @classmethod
     def from_dict(cls, data: dict) -> 'IdentifiedParams':

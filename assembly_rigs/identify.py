@@ -45,7 +45,7 @@ def with_corrections(base: IdentifiedParams, values: dict) -> IdentifiedParams:
     """Return the parameters with new motor corrections (what commands are read with)."""
     return replace(base, dead_band=np.asarray(values['dead_band'], float),
                    motor3_scale=values['motor3_scale'],
-                   motor3_offset=values.get('motor3_offset', base.motor3_offset),
+                   motor3_offset=values['motor3_offset'],
                    motor4_offset=values['motor4_offset'],
                    motor4_threshold=values['motor4_threshold'])
 
