@@ -18,6 +18,9 @@ stop = StopRequest(give_up, 'hung_node').install()
 print('ready', flush=True)
 while not stop.event.is_set():
     time.sleep(0.01)
+if len(sys.argv) > 2:     # stuck in C code that holds the GIL: no Python thread runs
+    import re
+    re.match(r'(a+)+$', 'a' * 40 + 'b')
 time.sleep(30.0)          # a clean-up that never ends
 """
 
@@ -40,9 +43,22 @@ def test_a_hung_stop_exits_after_its_grace_and_says_so():
     finally:
         process.kill()
         process.wait()
-    assert code == 0 and took >= 0.5
-    assert 'hung_node: still stopping 0.5 s after SIGINT; exiting (stacks follow)' in stderr
+    assert code == 1 and took >= 0.5
+    assert 'Timeout (0:00:00.500000)!' in stderr
     assert 'in <module>' in stderr                    # the main thread's stack
+
+
+def test_a_stop_stuck_in_c_code_holding_the_gil_exits_too():
+    process = start('0.5', 'hold_the_gil')
+    try:
+        process.send_signal(signal.SIGTERM)
+        code = process.wait(timeout=10.0)
+        stderr = process.stderr.read()
+    finally:
+        process.kill()
+        process.wait()
+    assert code == 1 and 'Timeout (0:00:00.500000)!' in stderr
+    assert 'in <module>' in stderr
 
 
 def test_without_a_grace_the_hung_stop_waits():

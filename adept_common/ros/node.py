@@ -11,7 +11,6 @@ import os
 import signal
 import sys
 import threading
-import time
 from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -114,10 +113,11 @@ class StopRequest:
     """Set by SIGINT or SIGTERM: the spin loop ends at its next turn (no exception).
 
     give_up_after_s (for nodes that own no file): if the process is still stopping that long
-    after the signal, it says so on stderr with every thread's stack and exits 0, rather than
-    waiting for bringup's SIGKILL. A watcher thread learns of the signal through the wakeup
-    fd, so this works even when the main thread is stuck in C code and the Python handler
-    never runs (nac_controller's stop hung so in two full test runs, not reproduced alone).
+    after the signal, faulthandler prints `Timeout (...)!` and every thread's stack on stderr
+    and exits 1, rather than waiting for bringup's SIGKILL. A watcher thread learns of the
+    signal through the wakeup fd (the Python handler may never run when the main thread is
+    stuck in C code) and arms faulthandler's timer, whose C thread needs no GIL: a stuck
+    main thread held it when adept_sim's stop hung, and a Python timer never fired.
     """
 
     def __init__(self, give_up_after_s: float = None, name: str = 'node') -> None:
@@ -125,6 +125,7 @@ class StopRequest:
         self.signal = None
         self.give_up_after_s = give_up_after_s
         self.name = name
+        self._armed = False
 
     def install(self) -> 'StopRequest':
         """Handle SIGINT and SIGTERM by asking to stop (main thread only)."""
@@ -141,18 +142,20 @@ class StopRequest:
 
     def _on_signal(self, signum, frame) -> None:
         self.signal = signum
+        self._arm()
         self.event.set()
 
     def _watch(self, read_fd: int) -> None:
         signum = os.read(read_fd, 1)[0]
+        self._arm()                        # before the stop starts: it may hold the GIL
         self.signal = self.signal or signum
         self.event.set()
-        time.sleep(self.give_up_after_s)
-        print(f'{self.name}: still stopping {self.give_up_after_s:g} s after '
-              f'{signal.Signals(signum).name}; exiting (stacks follow)', file=sys.stderr,
-              flush=True)
-        faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
-        os._exit(0)
+
+    def _arm(self) -> None:
+        if self.give_up_after_s is not None and not self._armed:
+            self._armed = True
+            faulthandler.dump_traceback_later(self.give_up_after_s, exit=True,
+                                              file=sys.stderr)
 
     def running(self) -> bool:
         """Whether to keep spinning: no stop asked and the context still valid."""
