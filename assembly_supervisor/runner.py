@@ -117,6 +117,7 @@ class SupervisorCore:
         self.clock_publishers = 1        # /clock publishers in the domain (the node counts)
         self.run = None                  # the AssemblyRun (current or last)
         self.pending = None              # (AssemblyRun, params) while configuring
+        self.pending_settings = {}       # and the controller's gains for it
         self.rcc_configured = False
         self.controller_configured = False
         self.configure_since = None
@@ -169,6 +170,7 @@ class SupervisorCore:
         if params.controller not in CONTROLLERS:
             raise ValueError(f'controller {params.controller} is not one of {CONTROLLERS}')
         self.pending = (run, params)
+        self.pending_settings = dict(settings or {})
         self.phase = CONFIGURING
         self.rcc_configured = False
         self.controller_configured = False
@@ -214,7 +216,14 @@ class SupervisorCore:
         actions = Actions()
         sense = Sense(t=stamp_ns / NS, pose=pose, wrench=wrench)
         if self.last_sense is not None and sense.t < self.last_sense.t:
-            self._world_restarted(actions)
+            if self.phase == CONFIGURING and self.clock_publishers <= 1:
+                # A reset before the run began (a start accepted before the reset's steps
+                # arrived): configure again for the new world; nothing of the run has ticked.
+                run, params = self.pending
+                actions = self.request_start(run, params, now_wall,
+                                             settings=self.pending_settings)
+            else:
+                self._world_restarted(actions)
         self.last_sense = sense
         self.last_sense_wall = now_wall
         if self.phase == CONFIGURING:

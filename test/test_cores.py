@@ -368,6 +368,24 @@ def test_core_ends_the_run_on_a_simulator_reset_and_on_abort():
     aborted = core.abort('by the user').results[-1]
     assert aborted['outcome'] == 'aborted' and aborted['reason'] == 'by the user'
     assert core.abort('again').results == []
+    # A reset seen while configuring came before the run began (a start accepted before the
+    # reset's steps arrived): configured again, the run goes on from the new world.
+    core = ready_core()
+    core.step(10 * MS, np.zeros(4), np.zeros(4), 100.0)
+    core.request_start(tiny_run(), AssemblyParams.create(rcc='compliant'), 100.0,
+                       settings={'k_vir': [1.0] * 4})
+    core.configured('rcc', True)
+    again = core.step(0, np.zeros(4), np.zeros(4), 100.0)             # time went back
+    assert not again.results and again.configure == {
+        'mode': 'nac', 'rcc_locked': False, 'settings': {'k_vir': [1.0] * 4}}
+    assert core.state_name == 'CONFIGURING'
+    core.configured('rcc', True)
+    core.configured('controller', True)
+    t, outcomes = 0, []
+    while None in outcomes or not outcomes:
+        t += MS
+        outcomes = [r['outcome'] for r in core.step(t, np.zeros(4), np.zeros(4), 100.0).results]
+    assert outcomes[-1] == 'assembled'
     # A second simulator in the domain: time jumps back too, and the reason says why.
     core = running_core()
     core.clock_publishers = 2
