@@ -72,6 +72,10 @@ bag_recorder:
         client = make_client(domain, lockstep_topics=False)
         try:
             assert wait_for(lambda: client.task is not None, client, 60.0)
+            # Every stream recorded for a while first (the recorder discovers topics every
+            # 0.2 s): a ram started at once trips within 0.5 s of sim time, a short bag.
+            assert wait_for(lambda: int(client.diagnostics.get('/adept_sim', {}).get(
+                'step', 0)) > 1500, client, 60.0)
             start_assembly(client, '/assembly/start_wall_ram', 90.0)
             result = wait_result(client, 60.0)
             assert result is not None, (tmp_path / 'graph.log').read_text()[-2000:]
