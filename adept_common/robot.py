@@ -17,6 +17,8 @@ import xml.etree.ElementTree as ET
 import numpy as np
 import pinocchio as pin
 
+from adept_common.frames import SENSOR_FRAME
+
 JOINT_NAMES = ('joint1', 'joint2', 'joint3', 'joint4')
 # The home pose (rad, rad, m, rad): arm at a right angle, the tool 0.1 m down the stroke.
 HOME_Q = (0.0, math.pi / 2, -0.1, 0.0)
@@ -133,6 +135,10 @@ class RobotModel:
         zero_tip = self.frame_placement(np.zeros(4), tip_frame)
         self.tip_z0_m = float(zero_tip.translation[2])
         self.tip_yaw0 = float(_yaw(zero_tip.rotation))
+        # Every joint axis is vertical: the tool point hangs this far below the sensor.
+        self.sensor_above_tip_m = (
+            float(self.frame_placement(np.zeros(4), SENSOR_FRAME).translation[2])
+            - self.tip_z0_m) if self.model.existFrame(SENSOR_FRAME) else 0.0
 
     @classmethod
     def from_file(cls, path: Path, **kwargs) -> 'RobotModel':
@@ -158,6 +164,15 @@ class RobotModel:
         if self.model.frames[self.model.getFrameId(frame)].parentJoint != len(JOINT_NAMES):
             raise RobotModelError(f"frame '{frame}' does not turn with joint4")
         return float(_yaw(self.frame_placement(np.zeros(4), frame).rotation))
+
+    def tool_tilt(self, wrench: np.ndarray) -> np.ndarray:
+        """Return (Mx, My) about the tool point of a base-axes wrench about the sensor.
+
+        m_tool = m_sensor - r x f with r = (0, 0, -sensor_above_tip_m): the tool hangs
+        straight below the sensor (the RCC at rest). Mz is the same about both points.
+        """
+        h = self.sensor_above_tip_m
+        return np.array([wrench[3] - h * wrench[1], wrench[4] + h * wrench[0]])
 
     def forward_kinematics(self, q: np.ndarray) -> np.ndarray:
         """Task pose (x, y, z, yaw) of the tip frame; yaw is continuous (not wrapped)."""

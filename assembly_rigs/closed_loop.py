@@ -76,6 +76,7 @@ class ClosedLoop:
         self.sensor.tare()
         self.world.set_brake(False)
         self.f_env = np.zeros(4)
+        self.wrench = np.zeros(6)
         self.last = None
 
     @property
@@ -98,6 +99,7 @@ class ClosedLoop:
         q = state.position
         wrench = wrench_to_base(self.sensor.process(self.world.raw_sensor()),
                                 rotation_z(q[0] + q[1] + q[3] + self.sensor_yaw0))
+        self.wrench = wrench
         self.f_env = wrench[[0, 1, 2, 5]]
         return q, state.velocity, self.f_env
 

@@ -102,7 +102,8 @@ def run_offline(task: str, seed: int, values: dict = None, *, noise: bool = True
             stamp = loop.now_ns
             pose = loop.model.forward_kinematics(q)
             # The rig's wall clock is sim time: no stall, no start-up race.
-            actions = core.step(stamp, pose, np.array(f_env, float), ns_to_seconds(stamp))
+            actions = core.step(stamp, pose, np.array(f_env, float), ns_to_seconds(stamp),
+                                tilt=loop.model.tool_tilt(loop.wrench))
             _apply(actions, loop, core)
             if trace is not None:
                 trace.events.extend(r.as_dict() for r in actions.records)

@@ -28,12 +28,14 @@ class Sense:
 
     pose = (x, y, z, yaw) of the robot's TCP; wrench = (Fx, Fy, Fz, Mz) that the environment
     exerts on the tool, base axes (ft_sensor's /ft_sensor/wrench): pressing down on a layer
-    gives Fz > 0.
+    gives Fz > 0. tilt = (Mx, My) of that wrench about the tool point (a push up at x > 0
+    of the tool point gives My < 0); zero where the caller has no tilt moments.
     """
 
     t: float
     pose: np.ndarray
     wrench: np.ndarray
+    tilt: np.ndarray = field(default_factory=lambda: np.zeros(2))
 
 
 @dataclass(frozen=True)

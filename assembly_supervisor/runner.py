@@ -211,10 +211,14 @@ class SupervisorCore:
 
     # --- every step ----------------------------------------------------------------------
     def step(self, stamp_ns: int, pose: np.ndarray, wrench: np.ndarray,
-             now_wall: float) -> Actions:
-        """One synchronised step of sensed data (TCP pose, wrench x, y, z, yaw moment)."""
+             now_wall: float, tilt: np.ndarray = None) -> Actions:
+        """One synchronised step of sensed data (TCP pose, wrench x, y, z, yaw moment).
+
+        tilt: (Mx, My) about the tool point (RobotModel.tool_tilt), when the caller has them.
+        """
         actions = Actions()
-        sense = Sense(t=stamp_ns / NS, pose=pose, wrench=wrench)
+        sense = Sense(t=stamp_ns / NS, pose=pose, wrench=wrench,
+                      tilt=np.zeros(2) if tilt is None else np.asarray(tilt, float))
         if self.last_sense is not None and sense.t < self.last_sense.t:
             if self.phase == CONFIGURING and self.clock_publishers <= 1:
                 # A reset before the run began (a start accepted before the reset's steps

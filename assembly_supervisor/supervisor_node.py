@@ -147,7 +147,7 @@ class SupervisorNode(Node):
         stamp_ns, wrench, frame = decoded
         self.core.sensor_tared = frame != UNTARED_FRAME
         if np.isfinite(wrench).all():
-            self.sync.put('wrench', stamp_ns, wrench[[0, 1, 2, 5]])
+            self.sync.put('wrench', stamp_ns, wrench)
 
     # --- services ----------------------------------------------------------------------
     def _on_start(self, name: str, request, response):
@@ -226,8 +226,9 @@ class SupervisorNode(Node):
     # --- the control cycle -------------------------------------------------------------
     def _on_step(self, stamp_ns: int, inputs: dict) -> None:
         pose = self.model.forward_kinematics(inputs['joints'])
-        self._act(self.core.step(stamp_ns, pose, np.array(inputs['wrench'], float),
-                                 time.monotonic()))
+        wrench = np.asarray(inputs['wrench'], float)
+        self._act(self.core.step(stamp_ns, pose, wrench[[0, 1, 2, 5]], time.monotonic(),
+                                 tilt=self.model.tool_tilt(wrench)))
 
     def _act(self, actions) -> None:
         """Carry out what the core decided: configure, publish, send, call, log."""

@@ -100,6 +100,21 @@ def test_a_known_static_load_reads_back_in_the_base_frame(make_world, q):
     np.testing.assert_allclose(wrench[3:], expected, atol=0.06 * np.linalg.norm(expected))
 
 
+def test_tilt_about_the_tool_point_is_small_for_a_push_at_the_tip(make_world, model):
+    # A push at the peg tip has no moment about the tool point; about the sensor it has one
+    # (sideways force times the lever). RobotModel.tool_tilt moves the reference down.
+    world = make_world(q=[0.0, math.pi / 2, -0.1, 0.0])
+    processor = FtProcessor(board_config(), seed=0)
+    force = np.array([15.0, -10.0, 20.0])
+    wrench = read_load(world, processor, force)
+    tip, _ = world.link_pose('tcp')
+    origin, _ = world.link_pose('jr3_sensor')
+    assert model.sensor_above_tip_m == pytest.approx(origin[2] - tip[2], abs=1e-6)
+    about_sensor = np.hypot(*wrench[3:5])
+    assert about_sensor > 3.0
+    assert np.hypot(*model.tool_tilt(wrench)) < 0.06 * about_sensor
+
+
 def test_the_vendor_matrix_leaves_the_thesis_calibration_residual():
     """Thesis ch. 2: calibrated to ~1 N and ~0.5 N m, not exactly; no force reads as moment."""
     plant = yaml.safe_load(share_file('config/plant.yaml').read_text())
