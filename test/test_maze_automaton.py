@@ -5,7 +5,8 @@ A kinematic stand-in for the plant: the peg follows the attractor in x, y; its k
 follows the attractor's yaw unless the layer the key is in stops it (SS: +-2.5 deg around its
 slot, DS: +-32.5 deg around either slot, C: free), and the stop reads as a z moment (the yaw
 spring's 5 N m/rad times the lag); pressed and unsupported it falls; it rests on a layer whose
-hole it is not over, or whose slots do not take the key's direction.
+hole it is not over, or whose slots do not take the key's direction: then on its key alone,
+which tilts the wrench (the centre of pressure 31 mm out along the key).
 """
 
 import math
@@ -39,8 +40,12 @@ def angle_off(yaw: float, direction: float) -> float:
 class KinematicMaze:
     """A keyed peg over six layers; every hole at `hole` (x, y); clearance 3 mm."""
 
-    def __init__(self, configuration: str, *, hole=(0.0, 0.0), clearance=0.003) -> None:
+    def __init__(self, configuration: str, *, hole=(0.0, 0.0), clearance=0.003,
+                 tilt: bool = True, false_bearing=None, holes: dict = None) -> None:
         self.layers = parse_configuration(configuration)
+        self.holes = holes or {}            # layer -> (x, y): where it differs from `hole`
+        self.tilt = tilt                    # False: a sensor without tilt moments
+        self.false_bearing = false_bearing  # ((x, y), r): the key seems to bear there
         self.hole = np.array(hole, float)
         self.clearance = clearance
         self.tops = [TOP - i * THICKNESS for i in range(len(self.layers))]
@@ -75,12 +80,20 @@ class KinematicMaze:
             return abs(angle_off(yaw, 0.0 if kind.direction > 0 else math.pi)) < SS_HALF
         return min(abs(angle_off(yaw, 0.0)), abs(angle_off(yaw, math.pi))) < DS_HALF
 
-    def support(self) -> float:
-        over = np.linalg.norm(self.xyz[:2] - self.hole) <= self.clearance
+    def support(self) -> tuple:
+        """(height the peg rests at, whether only its key bears there)."""
         for i, top in enumerate(self.tops, start=1):
+            hole = np.array(self.holes.get(i, self.hole), float)
+            over = np.linalg.norm(self.xyz[:2] - hole) <= self.clearance
             if self.xyz[2] >= top - 1e-9 and not (over and self.admits(i, self.yaw)):
-                return top
-        return self.floor
+                return top, over
+        return self.floor, False
+
+    def bearing(self, key_only: bool) -> bool:
+        if self.false_bearing is not None:
+            (x, y), r = self.false_bearing
+            key_only = key_only or np.hypot(self.xyz[0] - x, self.xyz[1] - y) <= r
+        return self.tilt and key_only
 
     def step(self, t: float, command: Command) -> Sense:
         self.xyz[:2] = command.pose[:2]
@@ -89,17 +102,22 @@ class KinematicMaze:
         self.yaw = target if window is None else min(max(target, window[0]), window[1])
         mz = -K_YAW * (target - self.yaw)
         fz = 0.0
+        tilt = np.zeros(2)
         if math.isfinite(command.force[2]):
-            support = self.support()
+            support, key_only = self.support()
             if self.xyz[2] > support + 1e-9:
                 self.xyz[2] = max(support, self.xyz[2] - 0.05 * DT)
             else:
                 self.xyz[2] = support
                 fz = -command.force[2]
+                if self.bearing(key_only):
+                    # Fz up at 31 mm along the key: (Mx, My) = (y Fz, -x Fz).
+                    x, y = 0.031 * math.cos(self.yaw), 0.031 * math.sin(self.yaw)
+                    tilt = np.array([y * fz, -x * fz])
         else:
-            self.xyz[2] = max(self.support(), float(command.pose[2]))
+            self.xyz[2] = max(self.support()[0], float(command.pose[2]))
         return Sense(t=t, pose=np.array([*self.xyz, self.yaw]),
-                     wrench=np.array([0.0, 0.0, fz, mz]))
+                     wrench=np.array([0.0, 0.0, fz, mz]), tilt=tilt)
 
 
 FAST = dict(spiral_speed_m_s=0.03, search_range_m=0.01, spiral_pitch_m=0.002,
@@ -107,8 +125,8 @@ FAST = dict(spiral_speed_m_s=0.03, search_range_m=0.01, spiral_pitch_m=0.002,
             identify_rate_rad_s=1.0)
 
 
-def run_maze(configuration: str, seconds: float = 600.0, **values):
-    peg = KinematicMaze(configuration)
+def run_maze(configuration: str, seconds: float = 600.0, peg_options=None, **values):
+    peg = KinematicMaze(configuration, **(peg_options or {}))
     knowledge = PegKnowledge(layers=6, first_hole=(0.0, 0.0), approach=(0.06, 0.0),
                              layer1_top_z=TOP, clearances=(0.003,) * 6, centre=(0.0, 0.0))
     automaton = maze_automaton(knowledge, MazeParams.create(**dict(FAST, **values)))
@@ -179,6 +197,50 @@ def test_identification_tells_each_layer_type_by_its_stops(configuration, outcom
         assert (width is None) == (want is None)
         if want is not None:
             assert width == pytest.approx(want, abs=2.0)
+
+
+def test_a_key_bearing_alone_ends_a_futile_search_where_the_hole_is():
+    # Layer 3 (SS-) refuses the key along +x. Without tilt moments the search runs its whole
+    # spiral; with them it ends at the probe around where the key bore, and the search after
+    # the turn in layer 2 starts there.
+    wide = dict(search_range_m=0.02)
+    plain, plain_records = run_maze('C,C,SS-,SS-,DS,C', peg_options=dict(tilt=False), **wide)
+    tilted, records = run_maze('C,C,SS-,SS-,DS,C', **wide)
+    for run in (plain, tilted):
+        assert run.result()['outcome'] == 'assembled', run.result()
+    events = [r.event for r in records]
+    assert events.count('key blocked over a hole') == 1
+    assert 'key blocked over a hole' not in [r.event for r in plain_records]
+    bore = tilted.automaton.memory['bearing_at'][2]
+    assert np.hypot(*bore) <= 0.003 + 0.006          # within the probe of the hole
+    assert tilted.result()['total_time_s'] < plain.result()['total_time_s'] - 5.0
+    assert tilted.result()['figures']['probes'] == 1
+
+
+def test_a_false_bearing_is_probed_and_the_search_goes_on():
+    # Layer 3's hole lies 5 mm off the others; on the way to it the key seems to bear
+    # (a key tip on a C rim, a key beside an SS slot): the probe finds the hole.
+    run, records = run_maze('C,SS+,SS+,DS,C,C', bearing_time_s=0.01,
+                            peg_options=dict(holes={3: (-0.005, 0.0)},
+                                             false_bearing=((0.003, 0.0), 0.0025)))
+    result = run.result()
+    assert result['outcome'] == 'assembled', result
+    assert result['figures']['probes'] >= 1
+    assert result['figures']['turns'] == 0
+    assert 'key blocked over a hole' not in [r.event for r in records]
+
+
+def test_a_verdict_resting_on_a_probe_is_searched_in_full_first():
+    # A false bearing whose probe finds nothing, in layer 2 (SS+): "no solution" would end
+    # the run; the search goes on in full (no probe) and finds layer 3's hole.
+    run, records = run_maze('C,SS+,SS+,DS,C,C', bearing_time_s=0.01, probe_radius_m=0.002,
+                            peg_options=dict(holes={3: (-0.005, 0.0)},
+                                             false_bearing=((0.002, 0.0), 0.0015)))
+    result = run.result()
+    events = [r.event for r in records]
+    assert 'key blocked over a hole' in events
+    assert result['outcome'] == 'assembled', result
+    assert result['reason'] == '' and result['figures']['turns'] == 0
 
 
 def test_the_automaton_is_built_from_the_layout_never_the_configuration():

@@ -10,6 +10,10 @@ identified. States:
 - APPROACH (over the first hole), then SEARCH: search initialization (to the first hole, or
   the known centre below it) and a spiral search whose yaw sweeps a few degrees around the
   key's direction (near 0 or 180 deg, as the thesis tracked it); "found hole" -> MOVE.
+  Beyond the thesis: "key bears alone" (the centre of pressure out along the key: over an
+  SS hole whose slot points the other way) -> a small probe spiral there; no hole in it ->
+  "key blocked over a hole", decided as an exhausted search, and the next search at this
+  depth starts there.
 - MOVE: press down; "contacted layer" -> SEARCH at the new depth (ACCEPT past layer 6;
   back to the same search when the peg did not go down a layer: a false "found hole").
 - a search exhausted -> DECIDE at depth j (thesis 5.6.3): layer j C -> TURN the key around and
@@ -85,6 +89,15 @@ class MazeParams(AssemblyParams):
     turn_shifts: int = param(6, 'at most this many shifts per turn', low=1, high=50)
     xy_max_force_n: float = param(40.0, 'the x-y virtual force at most this (N): a key caught '
                                   'in a slot with the stack against a wall is not forced')
+    bearing_lever_m: float = param(0.030, 'a search probes where the press acts on the key '
+                                   'alone: the centre of pressure this far out along the '
+                                   'key (m; the key spans 25.5-34.5 mm) ...')
+    bearing_width_m: float = param(0.0045, '... within this of its axis (m; a key on the '
+                                   'ledge beside an SS slot bears 5-6 mm off it) ...')
+    bearing_time_s: float = param(0.1, '... for this long (s)')
+    probe_radius_m: float = param(0.006, 'the probe: a spiral this wide around where the key '
+                                  'bore; no hole in it -> the key is blocked over the hole')
+    probe_pitch_m: float = param(0.0015, "the probe spiral's pitch (m)")
     move_timeout_s: float = 20.0
     search_timeout_s: float = 300.0
     total_timeout_s: float = 1200.0
@@ -153,7 +166,9 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             # at most, so every reachable point lies within search_range_m of it.
             depth = ctx.memory['depth']
             landed = ctx.memory['landed'].setdefault(depth, tuple(ctx.sense.pose[:2]))
-            centre = knowledge.first_hole if depth == 0 else landed
+            # Where the key bore over the hole at this depth (the key the other way now).
+            centre = knowledge.first_hole if depth == 0 else \
+                ctx.memory['bearing_at'].get(depth, landed)
             ctx.memory['search'] = {'centre': tuple(centre), 's': 0.0}
             return centre
         return search.current_point(ctx)
@@ -165,6 +180,11 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
                             rate_rad_s=p.search_yaw_rate_rad_s, speed_m_s=p.spiral_speed_m_s,
                             force_n=p.search_force_n, established_n=p.press_established_n,
                             low_n=p.found_hole_force_n)
+    probe = YawSweptSearch(lambda ctx: SpiralPath(p.probe_pitch_m, p.probe_radius_m),
+                           yaw_for=key_yaw, amplitude_rad=p.search_yaw_amplitude_rad,
+                           rate_rad_s=p.search_yaw_rate_rad_s, speed_m_s=p.spiral_speed_m_s,
+                           force_n=p.search_force_n, established_n=p.press_established_n,
+                           low_n=p.found_hole_force_n, memory_key='probe')
     move = Move(p.move_force_n)
 
     def turn_target(ctx):            # the key around, clockwise
@@ -210,7 +230,45 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
     def start(ctx):
         ctx.memory.update(depth=0, key_yaw=0.0, search=None, types={}, tried={}, landed={},
                           identifications=[], turns=0, backtracks=0, false_events=0,
-                          plan=None, identifying=None, reason='')
+                          plan=None, identifying=None, reason='', bearing_at={}, probes=0,
+                          probed={}, full={})
+
+    def key_bearing(ctx):
+        """Tell whether the key alone bore the press for bearing_time_s (beyond the thesis).
+
+        Over the hole of an SS layer whose slot points the other way, the peg's body hangs
+        over the circle and only its key rests on the layer: the centre of pressure
+        (-My/Fz, Mx/Fz about the tool point) moves out along the key, about 30 mm. Layers
+        1 and 6 are C: never there.
+        """
+        variables = ctx.memory['search']
+        fz = ctx.fz
+        bearing = False
+        depth = ctx.memory['depth']
+        if 0 < depth < LAYERS - 1 and fz > p.press_established_n and \
+                key_sign(ctx) not in ctx.memory['full'].get(depth, ()):
+            mx, my = ctx.sense.tilt
+            cx, cy = -my / fz, mx / fz
+            yaw = float(ctx.sense.pose[3])
+            along = cx * math.cos(yaw) + cy * math.sin(yaw)
+            across = -cx * math.sin(yaw) + cy * math.cos(yaw)
+            bearing = along > p.bearing_lever_m and abs(across) < p.bearing_width_m
+        if not bearing:
+            variables['bearing_since'] = None
+            return False
+        if variables.get('bearing_since') is None:
+            variables['bearing_since'] = ctx.sense.t
+        return ctx.sense.t - variables['bearing_since'] >= p.bearing_time_s
+
+    def start_probe(ctx):
+        ctx.memory['probes'] += 1
+        ctx.memory['probe'] = {'centre': tuple(ctx.sense.pose[:2]), 's': 0.0}
+
+    def key_blocked(ctx):
+        # The probe found no hole: the slot points the other way, the hole is here.
+        depth = ctx.memory['depth']
+        ctx.memory['bearing_at'][depth] = ctx.memory['probe']['centre']
+        ctx.memory['probed'].setdefault(depth, []).append(key_sign(ctx))
 
     def found_hole(ctx):
         dropped = ctx.z < ctx.memory['surface_z'] - p.drop_detect_m
@@ -237,7 +295,43 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         return ctx.memory['types'].get(layer)
 
     def decide(ctx):
-        """Choose the next state: thesis 5.6.3's decision tree on the key's layer (and above)."""
+        """Choose the next state: thesis 5.6.3's decision tree, a probe's verdict confirmed."""
+        return confirmed(ctx, tree(ctx), ctx.memory['depth'])
+
+    def confirmed(ctx, target, depth):
+        """Return target, or a full search first where a verdict rests on a probe.
+
+        A probe's "key blocked" may be false (a C rim, a slot's ledge, a stack that holds
+        the peg off the hole). Before giving up (NO_SOLUTION, FAILED) the direction a probe
+        ended is searched in full, with no probe: the thesis' search.
+        """
+        if target not in ('NO_SOLUTION', 'FAILED'):
+            return target
+        probed = ctx.memory['probed'].setdefault(depth, [])
+        full = ctx.memory['full'].setdefault(depth, [])
+        sign = key_sign(ctx)
+        here = layer_type(ctx, depth)
+        if depth != ctx.memory['depth']:            # level with the layer above: go back down
+            if sign not in probed:
+                return target
+            probed.remove(sign)
+            full.append(sign)
+            ctx.memory['reason'] = ''
+            return 'MOVE'
+        if -sign in probed and here == 'C':         # turn back, search that way in full
+            probed.remove(-sign)
+            full.append(-sign)
+            ctx.memory['plan'] = None
+            ctx.memory['reason'] = ''
+            return 'TURN'
+        if sign in probed:                          # on along this spiral, in full
+            probed.remove(sign)
+            full.append(sign)
+            ctx.memory['reason'] = ''
+            return 'SEARCH'
+        return target
+
+    def tree(ctx):
         depth = ctx.memory['depth']
         sign = key_sign(ctx)
         tried = ctx.memory['tried'].setdefault(str(depth), [])
@@ -290,7 +384,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         if kind == 'C':
             ctx.memory['plan'] = 'turn_and_return'
             return 'TURN'
-        return decide_above(ctx, layer, kind)
+        return confirmed(ctx, decide_above(ctx, layer, kind), layer + 1)
 
     def decide_above(ctx, layer, kind):
         # The layer above a DS one is not C: nothing can turn the key.
@@ -350,7 +444,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         return {'depth': ctx.memory.get('depth'), 'z': round(ctx.z, 5),
                 'key_yaw_deg': round(math.degrees(ctx.memory.get('key_yaw', 0.0)), 1)}
 
-    decisions = ('TURN', 'NO_SOLUTION', 'FAILED', 'IDENTIFY', 'RAISE')
+    decisions = ('TURN', 'NO_SOLUTION', 'FAILED', 'IDENTIFY', 'RAISE', 'SEARCH', 'MOVE')
     found = Transition('found hole', found_hole, ('MOVE',), values=values)
     identify_states = [
         State('level', level, transitions=[on_status('arrived', ('clockwise',))]),
@@ -377,7 +471,12 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
                       found, on_status('arrived', ('search',))]),
                   State('search', search, transitions=[
                       found, on_status('exhausted', decisions, event='search exhausted',
-                                       choose=decide, values=values)])]),
+                                       choose=decide, values=values),
+                      Transition('key bears alone', key_bearing, ('probe',),
+                                 action=start_probe, values=values)]),
+                  State('probe', probe, transitions=[
+                      found, on_status('exhausted', decisions, event='key blocked over a hole',
+                                       action=key_blocked, choose=decide, values=values)])]),
         State('MOVE', move, timeout_s=p.move_timeout_s, transitions=[
             Transition('contacted layer', contacted, ('SEARCH', 'ACCEPT'), action=on_contact,
                        choose=after_contact, values=values)]),
@@ -410,6 +509,7 @@ def maze_figures(automaton: Automaton) -> dict:
             'turns': int(memory.get('turns', 0)),
             'depth_reached': memory.get('depth'),
             'false_events_recovered': int(memory.get('false_events', 0)),
+            'probes': int(memory.get('probes', 0)),
             'search_time_s': round(automaton.time_in.get('SEARCH', 0.0), 3),
             'identify_time_s': round(automaton.time_in.get('IDENTIFY', 0.0), 3)}
 
