@@ -55,13 +55,15 @@ def main(argv=None) -> int:
     jobs = [(c, args.seed_base + k) for k, c in enumerate(configurations)]
     jobs += [(THESIS_CASE, args.seed_base + 1000 + k) for k in range(args.thesis_seeds)]
     start = time.monotonic()
+    from tqdm import tqdm
     with ProcessPoolExecutor(args.workers) as pool:
-        results = list(pool.map(trial, jobs))
+        results = list(tqdm(pool.map(trial, jobs), total=len(jobs), unit='trial',
+                            file=sys.stderr, dynamic_ncols=True))
     wall = time.monotonic() - start
     verdicts = results[:len(configurations)]
     thesis = results[len(configurations):]
     print(f"{'configuration':<20}{'seed':>6}{'oracle':>10}{'outcome':>13}{'sim s':>8}"
-          f"{'turns':>6}{'back':>5}  identified (true)")
+          f"{'turns':>6}{'back':>5}{'probe':>6}  identified (true)")
     for r in results:
         f = r['figures']
         ids = ', '.join(f"{i['layer']}:{i['type']}({r['truth'][i['layer']]})"
@@ -69,7 +71,8 @@ def main(argv=None) -> int:
         sim_s = '-' if r['time_s'] is None else f"{r['time_s']:.1f}"
         print(f"{r['configuration']:<20}{r['seed']:>6}"
               f"{'solvable' if r['solvable'] else 'futile':>10}{r['outcome']:>13}"
-              f"{sim_s:>8}{f.get('turns', 0):>6}{f.get('backtracks', 0):>5}  {ids}")
+              f"{sim_s:>8}{f.get('turns', 0):>6}{f.get('backtracks', 0):>5}"
+              f"{f.get('probes', 0):>6}  {ids}")
         if r['reason']:
             print(f"{'':<26}{r['reason'][:110]}")
     confusion = {}
@@ -90,16 +93,20 @@ def main(argv=None) -> int:
     accuracy = correct / len(identifications) if identifications else float('nan')
     times = [r['time_s'] for r in thesis if r['outcome'] == 'assembled']
     mean = statistics.mean(times) if times else float('nan')
+    every = [r['time_s'] for r in thesis if r['time_s'] is not None]
+    mean_all = statistics.mean(every) if every else float('nan')
     print(f'\nverdicts right: {right}/{len(verdicts)}; identifications right: '
           f'{correct}/{len(identifications)} ({100 * accuracy:.1f}%, target >= 95%)')
     print(f'{THESIS_CASE}: {len(times)}/{len(thesis)} assembled, mean {mean:.1f} s of sim '
-          f'time (target <= 180 s; thesis 360-420 s); wall {wall:.0f} s for the bench')
+          f'time over those, {mean_all:.1f} s over all (target <= 180 s; thesis 360-420 s); '
+          f'wall {wall:.0f} s for the bench')
     figures = {'verdicts_right': right, 'verdicts': len(verdicts),
                'confusion': {f'{a}/{b}': n for (a, b), n in sorted(confusion.items())},
                'identifications_right': correct, 'identifications': len(identifications),
                'identification_accuracy': round(accuracy, 4) if identifications else None,
                'thesis_case_assembled': len(times), 'thesis_case_trials': len(thesis),
                'thesis_case_mean_s': round(mean, 1) if times else None,
+               'thesis_case_mean_all_s': round(mean_all, 1) if every else None,
                'thesis_case_times_s': [r['time_s'] for r in thesis], 'wall_s': round(wall)}
     print(json.dumps(figures))
     sys.stdout.flush()
