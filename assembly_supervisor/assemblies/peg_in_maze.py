@@ -175,16 +175,16 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
 
     init = GoTo(init_target, speed_m_s=p.init_speed_m_s, force_n=p.search_force_n,
                 established_n=p.press_established_n, low_n=p.found_hole_force_n)
-    search = YawSweptSearch(lambda ctx: SpiralPath(p.spiral_pitch_m, p.search_range_m),
-                            yaw_for=key_yaw, amplitude_rad=p.search_yaw_amplitude_rad,
-                            rate_rad_s=p.search_yaw_rate_rad_s, speed_m_s=p.spiral_speed_m_s,
-                            force_n=p.search_force_n, established_n=p.press_established_n,
-                            low_n=p.found_hole_force_n)
-    probe = YawSweptSearch(lambda ctx: SpiralPath(p.probe_pitch_m, p.probe_radius_m),
-                           yaw_for=key_yaw, amplitude_rad=p.search_yaw_amplitude_rad,
-                           rate_rad_s=p.search_yaw_rate_rad_s, speed_m_s=p.spiral_speed_m_s,
-                           force_n=p.search_force_n, established_n=p.press_established_n,
-                           low_n=p.found_hole_force_n, memory_key='probe')
+
+    def swept_spiral(pitch_m, radius_m, memory_key):
+        return YawSweptSearch(lambda ctx: SpiralPath(pitch_m, radius_m), yaw_for=key_yaw,
+                              amplitude_rad=p.search_yaw_amplitude_rad,
+                              rate_rad_s=p.search_yaw_rate_rad_s, speed_m_s=p.spiral_speed_m_s,
+                              force_n=p.search_force_n, established_n=p.press_established_n,
+                              low_n=p.found_hole_force_n, memory_key=memory_key)
+
+    search = swept_spiral(p.spiral_pitch_m, p.search_range_m, 'search')
+    probe = swept_spiral(p.probe_pitch_m, p.probe_radius_m, 'probe')
     move = Move(p.move_force_n)
 
     def turn_target(ctx):            # the key around, clockwise
