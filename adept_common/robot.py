@@ -136,9 +136,8 @@ class RobotModel:
         self.tip_z0_m = float(zero_tip.translation[2])
         self.tip_yaw0 = float(_yaw(zero_tip.rotation))
         # Every joint axis is vertical: the tool point hangs this far below the sensor.
-        self.sensor_above_tip_m = (
-            float(self.frame_placement(np.zeros(4), SENSOR_FRAME).translation[2])
-            - self.tip_z0_m) if self.model.existFrame(SENSOR_FRAME) else 0.0
+        self.sensor_above_tip_m = float(
+            self.frame_placement(np.zeros(4), SENSOR_FRAME).translation[2]) - self.tip_z0_m
 
     @classmethod
     def from_file(cls, path: Path, **kwargs) -> 'RobotModel':
