@@ -2,8 +2,9 @@
 
 adept_sim builds the configuration from its `peg_in_maze.configuration` parameter and
 publishes it on /scene/task; the supervisor is started by /assembly/start_peg_in_maze and
-reaches the floor through all six layers with the key along +x (no turn, no
-identification).
+reaches the floor through all six layers with the key along +x: no turn, no backtrack.
+A probe's false "key blocked" may make it identify a layer on the way (the start's sim time,
+so the noise, differs between runs); any layer it identifies must be identified right.
 """
 
 import pytest
@@ -41,4 +42,7 @@ def test_a_maze_without_detours_assembles_through_the_graph(tmp_path):
     assert result['outcome'] == 'assembled', result
     figures = result['figures']
     assert figures['depth_reached'] == 6
-    assert figures['turns'] == 0 and figures['identifications'] == []
+    assert figures['turns'] == 0 and figures['backtracks'] == 0
+    kinds = [layer.rstrip('+-') for layer in CONFIGURATION.split(',')]
+    for identified in figures['identifications']:
+        assert identified['type'] == kinds[identified['layer'] - 1], identified
