@@ -97,9 +97,10 @@ def parse_transmission(urdf_xml: str) -> Transmission:
 class RobotModel:
     """Pinocchio model of the four arm joints; every joint below them is held rigid.
 
-    The motor-3 rotor is geared to joint3, so its spin inertia I_r appears in z as the
-    armature I_r / L^2 (the reflected motor inertia of thesis 3.3.2). RCC joints are held at
-    zero: the RCC belongs to the environment (thesis ch. 2).
+    The motor-3 rotor turns with the nut travel psi3 = z - L q4 (theta = psi3 / L), so its
+    spin inertia I_r adds (I_r / L^2) (z' - L q4')^2 / 2 to the kinetic energy: I_r / L^2
+    on z (the reflected motor inertia of thesis 3.3.2), I_r on q4 and -I_r / L between
+    them. RCC joints are held at zero: the RCC belongs to the environment (thesis ch. 2).
     """
 
     def __init__(self, urdf_xml: str, *, tip_frame: str = 'tcp') -> None:
@@ -117,9 +118,9 @@ class RobotModel:
         self.model = pin.buildReducedModel(full, locked, pin.neutral(full))
         if tuple(self.model.names[1:]) != JOINT_NAMES:
             raise RobotModelError(f'unexpected joint order {list(self.model.names[1:])}')
-        armature = np.zeros(self.model.nv)
-        armature[2] = self.rotor_inertia_kgm2 / self.coupling.lead_m_per_rad ** 2
-        self.model.armature = armature
+        lead = self.coupling.lead_m_per_rad
+        row = np.array([0.0, 0.0, 1.0 / lead, -1.0])       # d theta / dq
+        self._rotor_inertia = self.rotor_inertia_kgm2 * np.outer(row, row)
         self.data = self.model.createData()
         if not self.model.existFrame(tip_frame):
             raise RobotModelError(f"the URDF has no frame '{tip_frame}'")
@@ -191,7 +192,7 @@ class RobotModel:
     def inertia(self, q: np.ndarray) -> np.ndarray:
         """Return the symmetric joint-space inertia H(q), reflected rotor inertia included."""
         h = pin.crba(self.model, self.data, np.asarray(q, dtype=float))
-        return np.triu(h) + np.triu(h, 1).T
+        return np.triu(h) + np.triu(h, 1).T + self._rotor_inertia
 
     def gravity(self, q: np.ndarray) -> np.ndarray:
         """Return the joint efforts that hold the arm up (from the URDF's masses)."""

@@ -107,6 +107,7 @@ class AdeptWorld:
                                    physicsClientId=c)
         pb.changeConstraint(gear, gearRatio=self.coupling.lead_m_per_rad,
                             maxForce=GEAR_MAX_FORCE, erp=GEAR_ERP, physicsClientId=c)
+        self.rotor_inertia_kgm2 = _spin_inertia(self.robot, self.rotor, c)
         self.sensor_joint = self.joint_index[SENSOR_JOINT]
         pb.enableJointForceTorqueSensor(self.robot, self.sensor_joint, True, physicsClientId=c)
         # Bullet reports the joint reaction about the child's centre of mass.
@@ -145,6 +146,7 @@ class AdeptWorld:
         # Collision group and mask of the part (a fixture narrows them to what it may touch).
         self.part_collision = (1, 0xFFFF)
         self._z_friction_prev_n = 0.0
+        self._velocity_prev = None        # the arm's velocities one substep back
         self._external = None
         self._step_hooks = []
         self.hand = None                  # the hand's fixed constraint on the TCP, if held
@@ -198,6 +200,7 @@ class AdeptWorld:
         self.braked = False
         self.powered = True
         self._z_friction_prev_n = 0.0
+        self._velocity_prev = None
         self._external = None
         self.last_output = np.zeros(4)
 
@@ -396,6 +399,7 @@ class AdeptWorld:
         effort = self.coupling.joint_efforts(output)
         effort[2] += self.counterbalance_n
         effort[1] += self.plant.windup_j2_nm(state.position[1])
+        effort += self._rotor_on_nut_travel(state.velocity)
         actuator_velocity = self.coupling.actuator_positions(state.velocity)
         if self.braked:
             targets = np.zeros(4)
@@ -425,12 +429,34 @@ class AdeptWorld:
         applied = pb.getJointState(self.robot, self.arm[2], physicsClientId=c)[3]
         self._z_friction_prev_n = 0.0 if self.braked else applied
 
+    def _rotor_on_nut_travel(self, velocity: np.ndarray) -> np.ndarray:
+        """Return the joint efforts that put motor 3's rotor on the nut travel psi3.
+
+        The rotor link is geared to z (theta = -z / L: the one gear a PyBullet multibody
+        solves reliably), but motor 3 turns with the nut travel psi3 = z - L q4 (eq. 4.6),
+        so the true rotor angle is theta + q4. The kinetic energies differ by
+        I_r (q4' theta' + q4'^2 / 2); the efforts that make up the difference,
+        -(M_true - M_sim) q'', are (I_r / L) q4'' on z and (I_r / L) psi3'' on the bolt,
+        from the accelerations one substep back (as the nut's friction reaction). Explicit,
+        and it converges: the loop gain, the spectral radius of M_sim^-1 (M_sim - M_true)
+        over (z, q4), is about 0.14 (`test_plant.py`).
+        """
+        previous, self._velocity_prev = self._velocity_prev, velocity
+        if previous is None:
+            return np.zeros(4)
+        acceleration = (velocity - previous) * (self.substeps / self.dt_s)
+        lead = self.coupling.lead_m_per_rad
+        z_acc, bolt_acc = acceleration[2], acceleration[3]
+        k = self.rotor_inertia_kgm2 / lead
+        return np.array([0.0, 0.0, k * bolt_acc, k * (z_acc - lead * bolt_acc)])
+
     def actuator_inertia(self, q: np.ndarray) -> np.ndarray:
         """Ground truth: each actuator's apparent inertia at q, the other actuators locked.
 
         The diagonal of T^T M T, M the multibody's mass matrix over the arm joints and the
         motor-3 rotor, T the map from actuator velocities (z = psi3 + L psi4; the rotor
-        geared to z). For benches and tests; nothing in the graph reads it.
+        turning with the nut travel psi3, as `_rotor_on_nut_travel` makes it). For benches
+        and tests; nothing in the graph reads it.
         """
         c, robot = self.client, self.robot
         movable = [i for i in range(pb.getNumJoints(robot, physicsClientId=c))
@@ -446,7 +472,7 @@ class AdeptWorld:
         m = mass[np.ix_(rows, rows)]
         t = np.zeros((5, 4))
         t[:4] = self.coupling.joint_from_actuator
-        t[4] = -t[2] / self.coupling.lead_m_per_rad
+        t[4, 2] = -1.0 / self.coupling.lead_m_per_rad
         return np.diag(t.T @ m @ t).copy()
 
     # --- an operator's hand on the tool ------------------------------------------------
@@ -610,6 +636,15 @@ class AdeptWorld:
                                   physicsClientId=c)
         pb.changeDynamics(body, -1, lateralFriction=lateral_friction, physicsClientId=c)
         return body
+
+
+def _spin_inertia(body: int, joint: int, client: int) -> float:
+    """Return a link's inertia about its joint's axis (its inertial frame unrotated)."""
+    info = pb.getDynamicsInfo(body, joint, physicsClientId=client)
+    if not np.allclose(info[4], (0.0, 0.0, 0.0, 1.0)):
+        raise WorldError('the motor-3 rotor needs an unrotated inertial frame')
+    axis = np.array(pb.getJointInfo(body, joint, physicsClientId=client)[13])
+    return float(axis @ (np.array(info[2]) * axis))
 
 
 def identification_truth(world: AdeptWorld, q: np.ndarray) -> dict:

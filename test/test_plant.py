@@ -130,24 +130,73 @@ def test_dead_bands_appear_in_the_effort_to_motion_relation(make_world, plant, m
         assert acceleration(world, outside, joint) == pytest.approx(expected, rel=0.05)
 
 
-def test_joint3_output_is_the_command_over_0_75(make_world, plant):
+def expected_acceleration(world, h, output):
+    """H(q)^-1 times the joint efforts of these motor outputs and the J3 gravity load."""
+    efforts = world.coupling.joint_efforts(np.asarray(output, float))
+    efforts[2] -= world.plant.gravity_load_j3_n
+    return np.linalg.solve(h, efforts)
+
+
+def test_motor3_rotor_turns_with_the_nut_travel_not_with_z(make_world, plant, model, ident):
+    """A motor-4 torque: the rotor holds the nut back, so z is dragged down the screw.
+
+    With the rotor geared to z (the multibody as built, without the rotor's efforts) z
+    would not move.
+    """
+    h = model.inertia(np.array(POSE_90))
+    world = make_world(frictionless(plant), q=POSE_90)
+    command = motor_correction(ident.gravity_load, ident)    # motors 3 and 4 hold ...
+    command[3] += 0.1                                        # ... and motor 4 turns
+    world.step(command)              # the rotor's efforts use the accelerations a step back
+    start = world.arm_state().velocity
+    for _ in range(20):
+        world.step(command)
+    measured = (world.arm_state().velocity - start) / (20 * DT)
+    expected = expected_acceleration(world, h, world.last_output)
+    assert abs(expected[3]) > 5.0
+    assert measured[3] == pytest.approx(expected[3], rel=0.03)
+    assert expected[2] / expected[3] > 0.002                  # z follows the bolt's turn
+    assert measured[2] == pytest.approx(expected[2], rel=0.05)
+
+
+def test_the_rotor_correction_converges(model):
+    """The explicit rotor efforts act one substep late: their loop gain must stay below 1."""
+    h_true = model.inertia(np.array(POSE_90))
+    lead = model.coupling.lead_m_per_rad
+    i_r = model.rotor_inertia_kgm2
+    delta = np.zeros((4, 4))                  # M_true - M_sim: the sim's rotor geared to z
+    delta[2, 3] = delta[3, 2] = -i_r / lead
+    delta[3, 3] = i_r
+    gain = np.linalg.solve(h_true - delta, -delta)
+    assert max(abs(np.linalg.eigvals(gain))) < 0.3
+
+
+def test_joint3_output_is_the_command_over_0_75(make_world, plant, model):
     world = make_world(frictionless(plant), q=POSE_90)
     command = [0.0, 0.0, 60.0, 0.0]
-    expected = (60.0 / 0.75 - plant.gravity_load_j3_n) / 18.0
-    assert acceleration(world, command, 2) == pytest.approx(expected, rel=0.05)
+    measured = acceleration(world, command, 2)
+    assert world.last_output[2] == pytest.approx(60.0 / 0.75)
+    # (80 N - 51 N) / 18 kg, and a little less: the nut's push also turns the free bolt.
+    expected = expected_acceleration(world, model.inertia(np.array(POSE_90)), [0, 0, 80, 0])
+    assert measured == pytest.approx(expected[2], rel=0.03)
 
 
-def test_motor3s_offset_is_there_while_powered_and_gone_with_the_power(make_world, plant):
+def test_motor3s_offset_is_there_while_powered_and_gone_with_the_power(make_world, plant,
+                                                                       model):
     """The sweeps' 53.5 N against the power-off 51 N (thesis 3.2): motor 3 gives 2.5 N less."""
     offset = plant.output_offset[2]
     assert offset < -1.0
+    h = model.inertia(np.array(POSE_90))
     world = make_world(frictionless(plant, offset=True), q=POSE_90)
     hold = [0.0, 0.0, plant.gravity_load_j3_n * 0.75, 0.0]      # the curve's 51 N
-    assert acceleration(world, hold, 2) == pytest.approx(offset / 18.0, rel=0.05)
+    measured = acceleration(world, hold, 2)
     assert world.last_output[2] == pytest.approx(plant.gravity_load_j3_n + offset)
+    assert measured == pytest.approx(expected_acceleration(world, h, world.last_output)[2],
+                                     rel=0.05)
+    assert measured < 0.0
     world.set_motor_power(False)
-    assert acceleration(world, hold, 2) == pytest.approx(-plant.gravity_load_j3_n / 18.0,
-                                                         rel=0.05)
+    assert acceleration(world, hold, 2) == pytest.approx(
+        expected_acceleration(world, h, np.zeros(4))[2], rel=0.05)
     assert np.all(world.last_output == 0.0)
     world.reset(POSE_90)
     assert world.powered
