@@ -3,8 +3,9 @@
 Runs each named reproduction (its rows with the thesis' trial counts, seeds from 0, offline,
 one worker per core) into a temporary folder, prints the campaign's table, then per row the
 wall time of the row, the mean wall time per trial and the cost per step (wall time over
-simulated steps: physics, sensor chain, controller and supervisor of one 1 ms step); last, one
-JSON line with the figures. --tables picks some, --trials overrides the counts.
+simulated steps: physics, sensor chain, controller and supervisor of one 1 ms step), and
+each failed trial with its reason; last, one JSON line with the figures. --tables picks
+some, --trials overrides the counts.
 """
 
 import argparse
@@ -49,8 +50,13 @@ def main(argv=None) -> None:
             campaign.run_campaign(spec, folder, workers=args.workers, progress=False)
             wall = time.monotonic() - start
             print(campaign.report(folder))
-            summary = campaign.summarise(spec, campaign.load_results(folder))
+            records = campaign.load_results(folder)
+            summary = campaign.summarise(spec, records)
             costs = row_costs(folder)
+        failures = [{'row': r['row'], 'seed': r['seed'], 'reason': r['result'].get('reason')}
+                    for r in records if not r['result'].get('success')]
+        for failure in failures:
+            print(f"failed: {failure['row']}, seed {failure['seed']}: {failure['reason']}")
         print(f"{'row':<24}{'trials':>7}{'wall/trial s':>14}{'ms/step':>9}{'row wall s':>12}")
         for label, cost in costs.items():
             print(f"{label:<24}{cost['trials']:>7}{cost['wall_per_trial_s']:>14.2f}"
@@ -60,7 +66,9 @@ def main(argv=None) -> None:
             row['row']: dict(successes=row['successes'], trials=row['trials'],
                              mean_s=row['mean_s'], sd_s=row['sd_s'], max_s=row['max_s'],
                              peak_force_mean_n=row['peak_force_mean_n'],
-                             **costs.get(row['row'], {})) for row in summary}}
+                             **{k: v for k, v in costs.get(row['row'], {}).items()
+                                if k != 'trials'}) for row in summary},
+            'failures': failures}
     print(json.dumps(figures))
     sys.stdout.flush()
 
