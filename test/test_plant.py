@@ -155,7 +155,8 @@ def test_motor3_rotor_turns_with_the_nut_travel_not_with_z(make_world, plant, mo
     expected = expected_acceleration(world, h, world.last_output)
     assert abs(expected[3]) > 5.0
     assert measured[3] == pytest.approx(expected[3], rel=0.03)
-    assert expected[2] / expected[3] > 0.002                  # z follows the bolt's turn
+    # z follows the bolt's turn by the rotor's share of J3's inertia (a nut held fast: L).
+    assert expected[2] / expected[3] > 0.3 * world.coupling.lead_m_per_rad
     assert measured[2] == pytest.approx(expected[2], rel=0.05)
 
 
