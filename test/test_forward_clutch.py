@@ -119,27 +119,3 @@ def test_strategies_and_controllers_set_their_gains():
                          ({'strategy': 'magic'}, 'strategy must be one of basic, improved')]:
         with pytest.raises(ParamError, match=message):
             ClutchParams.create(**bad)
-
-
-def yaw_rate_of_the_search(params, seconds=3.0):
-    """Largest rate of the commanded yaw over the first seconds (the fake never drops)."""
-    fake = FakeClutch(knowledge())
-    run = ASSEMBLY.run(clutch.FIXTURE.task(0), params)
-    sense = Sense(0.0, np.array([0.45, 0.30, fake.z, 1.57]), np.zeros(4))
-    run.start(sense)
-    t, yaws = 0.0, []
-    while t < seconds:
-        command, _ = run.tick(sense)
-        yaws.append(command.pose[3])
-        t += 1e-3
-        sense = fake.sense(t, command)
-    return float(np.max(np.abs(np.diff(yaws)))) / 1e-3
-
-
-def test_with_the_rcc_locked_the_yaw_oscillates_slower():
-    compliant = yaw_rate_of_the_search(ClutchParams.create())
-    locked = yaw_rate_of_the_search(ClutchParams.create(rcc='locked'))
-    assert compliant == pytest.approx(4.0, rel=0.05)
-    assert locked == pytest.approx(2.5, rel=0.05)
-    basic = yaw_rate_of_the_search(ClutchParams.create(rcc='locked', strategy='basic'))
-    assert basic == pytest.approx(1.5, rel=0.05)            # already below the limit

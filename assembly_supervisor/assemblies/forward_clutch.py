@@ -71,9 +71,6 @@ class ClutchParams(AssemblyParams):
                                               high=4.5)
     improved_yaw_rate_rad_s: float = param(4.0, 'improved: yaw rate (kept up against the '
                                            'ring friction)', low=0.01, high=10.0)
-    locked_yaw_rate_rad_s: float = param(2.5, 'with the RCC locked the yaw rate is at most '
-                                         "this: the hub's teeth strike the rings' with "
-                                         'nothing to yield', low=0.01, high=10.0)
     improved_yaw_stiffness_nm_per_rad: float = param(15.0, 'improved: K_vir yaw', low=0.1,
                                                      high=100.0)
     improved_flange_torque_limit_nm: float = param(4.0, 'improved: flange torque limit',
@@ -106,11 +103,6 @@ class ClutchParams(AssemblyParams):
     def pick(self, name: str) -> float:
         """Return the strategy's value of a setting that the improved strategy changes."""
         return getattr(self, f'improved_{name}' if self.strategy == 'improved' else name)
-
-    def yaw_rate(self) -> float:
-        """Return the yaw oscillation's rate: the strategy's, slower with the RCC locked."""
-        rate = self.pick('yaw_rate_rad_s')
-        return min(rate, self.locked_yaw_rate_rad_s) if self.rcc == 'locked' else rate
 
 
 @dataclass(frozen=True)
@@ -162,7 +154,7 @@ def clutch_automaton(knowledge: ClutchKnowledge, params: ClutchParams) -> Automa
                              radius_m=p.pick('search_radius_m'), pitch_m=p.spiral_pitch_m,
                              speed_m_s=p.spiral_speed_m_s,
                              amplitude_rad=p.pick('yaw_amplitude_rad'),
-                             rate_rad_s=p.yaw_rate(),
+                             rate_rad_s=p.pick('yaw_rate_rad_s'),
                              descent_speed_m_s=p.descent_speed_m_s, progress=progress)
 
     def start(ctx):
