@@ -39,7 +39,12 @@ bag_recorder:
                       log_path=str(tmp_path / 'graph.log')):
         client = make_client(domain, lockstep_topics=False)
         try:
-            assert wait_for(lambda: client.task is not None, client, 60.0)
+            # The supervisor's own view of the fixture (its diagnostics), not only the
+            # client's: both read the latched /scene/task, each when discovery matches it.
+            def supervisor_sees_the_fixture():
+                status = client.diagnostics.get('/assembly_supervisor', {})
+                return status.get('fixture') == 'press_release'
+            assert wait_for(supervisor_sees_the_fixture, client, 60.0), client.diagnostics
             # Idle: nothing to abort, another task's start, the gripper already closed, the
             # recorder not recording.
             refused(client, '/assembly/abort', expected='no assembly is running')
