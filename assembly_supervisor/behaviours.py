@@ -659,15 +659,19 @@ class YawSweptSearch(PathSearch):
 class Turn(Behaviour):
     """Turn the yaw attractor to target(ctx) at rate_rad_s, x-y held, z at z_for(ctx).
 
-    status 'arrived' settle_s after the attractor reached the target; 'blocked' when the
-    sensed z moment stays above moment_limit_nm for stop_s (the key against a slot's side):
-    then memory['stop_yaw'] is the robot's yaw at the stop and the attractor stays there.
+    status 'arrived' settle_s after the attractor reached the target, with the robot's yaw
+    within tolerance_rad of it; 'blocked' when the sensed z moment stays above
+    moment_limit_nm for stop_s (the key against a slot's side), or when the yaw stays off
+    the target stall_s past the settling with no such moment (a joint at its limit: the
+    sensor above the tool does not feel it). Then memory['stop_yaw'] is the robot's yaw at
+    the stop and the attractor stays there.
     """
 
     STATUSES = ('arrived', 'blocked')
 
     def __init__(self, target, *, rate_rad_s: float, z_for=None, moment_limit_nm: float,
-                 stop_s: float, settle_s: float = 0.2) -> None:
+                 stop_s: float, settle_s: float = 0.2, tolerance_rad: float = 0.1,
+                 stall_s: float = 1.0) -> None:
         super().__init__()
         self.target = target
         self.rate = float(rate_rad_s)
@@ -675,6 +679,8 @@ class Turn(Behaviour):
         self.moment_limit = float(moment_limit_nm)
         self.stop_s = float(stop_s)
         self.settle_s = float(settle_s)
+        self.tolerance = float(tolerance_rad)
+        self.stall_s = float(stall_s)
         self.goal = 0.0
         self.high_since = None
         self.reached_at = None
@@ -700,18 +706,26 @@ class Turn(Behaviour):
         if turned >= abs(delta):
             pose[3] = self.goal
             self.reached_at = ctx.sense.t if self.reached_at is None else self.reached_at
-            if ctx.sense.t - self.reached_at >= self.settle_s:
+            settled = ctx.sense.t - self.reached_at - self.settle_s
+            if settled >= 0.0 and abs(float(ctx.sense.pose[3]) - self.goal) <= self.tolerance:
                 self.status = 'arrived'
+            elif settled >= self.stall_s:
+                return self._stop(ctx, pose)
         else:
             pose[3] = self.hold[3] + math.copysign(turned, delta)
             velocity[3] = math.copysign(self.rate, delta)
         if abs(ctx.sense.wrench[3]) > self.moment_limit:
             self.high_since = ctx.sense.t if self.high_since is None else self.high_since
             if ctx.sense.t - self.high_since >= self.stop_s:
-                self.stopped = float(ctx.sense.pose[3])
-                ctx.memory['stop_yaw'] = self.stopped
-                self.status = 'blocked'
-                pose[3], velocity[3] = self.stopped, 0.0
+                return self._stop(ctx, pose)
         else:
             self.high_since = None
         return Command(pose=pose, velocity=velocity)
+
+    def _stop(self, ctx: Context, pose: np.ndarray) -> Command:
+        """Blocked: hold the yaw where the robot is."""
+        self.stopped = float(ctx.sense.pose[3])
+        ctx.memory['stop_yaw'] = self.stopped
+        self.status = 'blocked'
+        pose[3] = self.stopped
+        return Command(pose=pose)

@@ -6,7 +6,9 @@ follows the attractor's yaw unless the layer the key is in stops it (SS: +-2.5 d
 slot, DS: +-32.5 deg around either slot, C: free), and the stop reads as a z moment (the yaw
 spring's 5 N m/rad times the lag); pressed and unsupported it falls; it rests on a layer whose
 hole it is not over, or whose slots do not take the key's direction: then on its key alone,
-which tilts the wrench (the centre of pressure 31 mm out along the key).
+which tilts the wrench (the centre of pressure 31 mm out along the key). Its yaw stays in
+the tool's reach over the maze (J4's +-277 deg: -195..+350 deg there); J4's limit stops it
+with no z moment at the sensor.
 """
 
 import math
@@ -30,6 +32,7 @@ TOP = 0.2
 SS_HALF = math.radians(2.5)
 DS_HALF = math.radians(32.5)
 K_YAW = 5.0
+YAW_REACH = (math.radians(-195.0), math.radians(350.0))
 
 
 def angle_off(yaw: float, direction: float) -> float:
@@ -98,7 +101,7 @@ class KinematicMaze:
     def step(self, t: float, command: Command) -> Sense:
         self.xyz[:2] = command.pose[:2]
         window = self.yaw_window(self.key_layer(), self.yaw)
-        target = float(command.pose[3])
+        target = min(max(float(command.pose[3]), YAW_REACH[0]), YAW_REACH[1])  # J4's limit
         self.yaw = target if window is None else min(max(target, window[0]), window[1])
         mz = -K_YAW * (target - self.yaw)
         fz = 0.0
@@ -197,6 +200,41 @@ def test_identification_tells_each_layer_type_by_its_stops(configuration, outcom
         assert (width is None) == (want is None)
         if want is not None:
             assert width == pytest.approx(want, abs=2.0)
+
+
+def test_a_layer_is_identified_within_the_tools_reach_with_the_key_along_minus_x():
+    # Layer 3 (SS-) refuses +x: the key turns in layer 2 (C) to -x, goes down through 3 and
+    # 4 (DS), and layer 5 (SS+) refuses -x. Identifying layer 4 around -x turns +-100 deg:
+    # around -180 deg its stop at -212 deg lies beyond J4's reach (-195 deg), so the key's
+    # -x is +180 deg, and the yaw never leaves the reach.
+    run, records = run_maze('C,C,SS-,DS,SS+,C')
+    result = run.result()
+    assert result['outcome'] == 'no_solution', result
+    found = [(i['layer'], i['type']) for i in result['figures']['identifications']]
+    assert found == [(2, 'C'), (4, 'DS'), (3, 'SS')]
+    assert result['figures']['turns'] == 1
+    assert run.automaton.memory['key_yaw'] == pytest.approx(math.pi)
+
+
+def test_a_turn_the_robot_cannot_follow_is_blocked_not_arrived():
+    # The key's yaw held 1 rad short of the attractor with no moment (a joint at its limit,
+    # unfelt): the turn reports 'blocked' at the robot's yaw, never 'arrived'.
+    from assembly_supervisor.automaton import Context
+    from assembly_supervisor.behaviours import Turn
+    turn = Turn(lambda ctx: 2.0, rate_rad_s=2.0, moment_limit_nm=0.5, stop_s=0.05)
+    ctx = Context({})
+    statuses = []
+    for k in range(4000):
+        t = k * DT
+        ctx.sense = Sense(t=t, pose=np.array([0.0, 0.0, 0.1, min(2.0 * t, 1.0)]),
+                          wrench=np.zeros(4))
+        if k == 0:
+            turn.start(ctx)
+        turn.tick(ctx)
+        statuses.append(turn.status)
+    assert 'arrived' not in statuses
+    assert statuses[-1] == 'blocked'
+    assert ctx.memory['stop_yaw'] == pytest.approx(1.0)
 
 
 def test_a_key_bearing_alone_ends_a_futile_search_where_the_hole_is():

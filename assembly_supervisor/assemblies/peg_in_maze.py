@@ -154,6 +154,16 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
     def key_sign(ctx):               # +1: the key along +x, -1: along -x
         return 1 if math.cos(ctx.memory['key_yaw']) > 0 else -1
 
+    def turned_key(yaw):
+        """Return the key's direction turned around: 0 <-> +pi, never beyond.
+
+        Over the maze, J4's +-277 deg leave the tool's yaw -195..+350 deg (q1 + q2 is
+        73-83 deg there): -x is +180 deg, so that identifying around it (+-100 deg) stays in
+        reach. Turning on the same way (-180, then -360) took the yaw to J4's limit, where a
+        DS layer's stop lies beyond reach and read as C.
+        """
+        return 0.0 if math.cos(yaw) < 0 else math.pi
+
     # --- behaviours --------------------------------------------------------------------
     approach = Approach(lambda ctx: (*knowledge.approach,
                                      top + p.approach_clearance_m, 0.0),
@@ -187,8 +197,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
     probe = swept_spiral(p.probe_pitch_m, p.probe_radius_m, 'probe')
     move = Move(p.move_force_n)
 
-    def turn_target(ctx):            # the key around, clockwise
-        return ctx.memory['key_yaw'] - math.pi
+    def turn_target(ctx):            # the key around (toward -x counter-clockwise)
+        return turned_key(ctx.memory['key_yaw'])
 
     def hold_level(ctx):
         return level_z(ctx.memory['depth']) + p.identify_lift_m
@@ -400,7 +410,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
 
     def on_turned(ctx):
         ctx.memory['turn_blocks'] = 0
-        ctx.memory['key_yaw'] -= math.pi
+        ctx.memory['key_yaw'] = turned_key(ctx.memory['key_yaw'])
         ctx.memory['turns'] += 1
         ctx.memory['search'] = None
 
