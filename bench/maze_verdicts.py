@@ -6,11 +6,13 @@ against the oracle's verdict (assemble every solvable configuration, give up on 
 one), the layer identifications against the true types, and the time of the thesis'
 backtracking configuration C,SS+,C,DS,SS-,C over --thesis-seeds seeds (target <= 180 s of
 sim time; the thesis: 6-7 minutes). Prints the confusion table, the identification accuracy,
-per-trial rows, then one JSON line.
+per-trial rows, then one JSON line. --trials-file FILE appends each trial's result to FILE
+as one JSON line the moment it ends (a bench stopped midway keeps what it ran); --tabulate
+FILE prints the tables from such a file, running nothing.
 """
 
 import argparse
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import as_completed, ProcessPoolExecutor
 import json
 import os
 import statistics
@@ -50,18 +52,36 @@ def main(argv=None) -> int:
     parser.add_argument('--seed-base', type=int, default=5000)
     parser.add_argument('--thesis-seeds', type=int, default=5)
     parser.add_argument('--workers', type=int, default=os.cpu_count() or 1)
+    parser.add_argument('--trials-file', help="append each trial's result here (JSON lines)")
+    parser.add_argument('--tabulate', metavar='FILE',
+                        help='print the tables of a --trials-file; run nothing')
     args = parser.parse_args(argv)
+    if args.tabulate:
+        with open(args.tabulate, encoding='utf-8') as f:
+            results = [json.loads(line) for line in f if line.strip()]
+        return tabulate(results, None)
     configurations = args.configurations or all_configurations()[::args.every]
     jobs = [(c, args.seed_base + k) for k, c in enumerate(configurations)]
     jobs += [(THESIS_CASE, args.seed_base + 1000 + k) for k in range(args.thesis_seeds)]
     start = time.monotonic()
     from tqdm import tqdm
+    results = [None] * len(jobs)
     with ProcessPoolExecutor(args.workers) as pool:
-        results = list(tqdm(pool.map(trial, jobs), total=len(jobs), unit='trial',
-                            file=sys.stderr, dynamic_ncols=True))
-    wall = time.monotonic() - start
-    verdicts = results[:len(configurations)]
-    thesis = results[len(configurations):]
+        futures = {pool.submit(trial, job): k for k, job in enumerate(jobs)}
+        for future in tqdm(as_completed(futures), total=len(jobs), unit='trial',
+                           file=sys.stderr, dynamic_ncols=True):
+            k = futures[future]
+            results[k] = dict(future.result(), thesis_case=k >= len(configurations))
+            if args.trials_file:
+                with open(args.trials_file, 'a', encoding='utf-8') as f:
+                    f.write(json.dumps(results[k]) + '\n')
+    return tabulate(results, time.monotonic() - start)
+
+
+def tabulate(results: list, wall) -> int:
+    """Print the per-trial rows, the confusion table and the figures (JSON last)."""
+    verdicts = [r for r in results if not r['thesis_case']]
+    thesis = [r for r in results if r['thesis_case']]
     print(f"{'configuration':<20}{'seed':>6}{'oracle':>10}{'outcome':>13}{'sim s':>8}"
           f"{'turns':>6}{'back':>5}{'probe':>6}  identified (true)")
     for r in results:
@@ -99,7 +119,7 @@ def main(argv=None) -> int:
           f'{correct}/{len(identifications)} ({100 * accuracy:.1f}%, target >= 95%)')
     print(f'{THESIS_CASE}: {len(times)}/{len(thesis)} assembled, mean {mean:.1f} s of sim '
           f'time over those, {mean_all:.1f} s over all (target <= 180 s; thesis 360-420 s); '
-          f'wall {wall:.0f} s for the bench')
+          + ('' if wall is None else f'wall {wall:.0f} s for the bench'))
     figures = {'verdicts_right': right, 'verdicts': len(verdicts),
                'confusion': {f'{a}/{b}': n for (a, b), n in sorted(confusion.items())},
                'identifications_right': correct, 'identifications': len(identifications),
@@ -107,7 +127,8 @@ def main(argv=None) -> int:
                'thesis_case_assembled': len(times), 'thesis_case_trials': len(thesis),
                'thesis_case_mean_s': round(mean, 1) if times else None,
                'thesis_case_mean_all_s': round(mean_all, 1) if every else None,
-               'thesis_case_times_s': [r['time_s'] for r in thesis], 'wall_s': round(wall)}
+               'thesis_case_times_s': [r['time_s'] for r in thesis],
+               'wall_s': None if wall is None else round(wall)}
     print(json.dumps(figures))
     sys.stdout.flush()
     return 0
