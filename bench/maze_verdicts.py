@@ -27,7 +27,7 @@ def trial(args) -> dict:
     from adept_sim.fixtures.peg_in_maze import oracle, parse_configuration
     from assembly_rigs.trial import run_offline
     configuration, seed = args
-    truth = {i: str(layer.kind) for i, layer in
+    truth = {str(i): str(layer.kind) for i, layer in
              enumerate(parse_configuration(configuration), start=1)}
     try:
         result, _ = run_offline('peg_in_maze', seed, {'configuration': configuration})
@@ -86,7 +86,7 @@ def tabulate(results: list, wall) -> int:
           f"{'turns':>6}{'back':>5}{'probe':>6}  identified (true)")
     for r in results:
         f = r['figures']
-        ids = ', '.join(f"{i['layer']}:{i['type']}({r['truth'][i['layer']]})"
+        ids = ', '.join(f"{i['layer']}:{i['type']}({r['truth'][str(i['layer'])]})"
                         for i in f.get('identifications', []))
         sim_s = '-' if r['time_s'] is None else f"{r['time_s']:.1f}"
         print(f"{r['configuration']:<20}{r['seed']:>6}"
@@ -107,7 +107,7 @@ def tabulate(results: list, wall) -> int:
                                        for o in outcomes))
     right = sum(1 for r in verdicts if (r['outcome'] == 'assembled') == r['solvable']
                 and r['outcome'] in ('assembled', 'no_solution'))
-    identifications = [(i['type'], r['truth'][i['layer']]) for r in results
+    identifications = [(i['type'], r['truth'][str(i['layer'])]) for r in results
                        for i in r['figures'].get('identifications', [])]
     correct = sum(1 for found, true in identifications if found == true)
     accuracy = correct / len(identifications) if identifications else float('nan')
