@@ -18,8 +18,6 @@ from adept_common.robot import RobotModel
 from adept_common.ros.messages import arm_values, set_header, set_yaw, stamp_to_ns
 from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
 
-CLIENT_MATCH_S = 0.3     # a new service client's wait before its first request (see call)
-
 
 class GraphClient(Node):
     """Publishes /nac/attractor, records /joint_states, keeps the latest /diagnostics."""
@@ -49,7 +47,6 @@ class GraphClient(Node):
         self.assembly_state = None
         self.events = []
         self.task = None
-        self.service_clients = {}
         self.wrench = None
         self.record = record_joint_states
         self.trajectory = {}
@@ -107,34 +104,24 @@ class GraphClient(Node):
     def call(self, name: str, request=None, *, timeout_s: float = 10.0):
         """Call a Trigger (or, with a SetBool request, SetBool) service; return the response.
 
-        Raises TimeoutError when the service is not there or does not answer in time. One
-        client per service, kept: service_is_ready() tells that the server takes requests,
-        not that its response writer has matched the client's reader yet, and a response
-        sent before that match is lost (likely what timed out a pause call, with a fresh
-        client per call, in a full test run). So a new
-        client waits CLIENT_MATCH_S more before its first request.
+        Raises TimeoutError when the service is not there or does not answer in time.
         """
         kind = SetBool if isinstance(request, SetBool.Request) else Trigger
-        deadline = time.monotonic() + timeout_s
-        key = (kind, name)
-        if key not in self.service_clients:
-            self.service_clients[key] = [self.create_client(kind, name), False]
-        client, matched = self.service_clients[key]
-        while not client.service_is_ready():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'service {name} is not available')
-            self.spin_once(0.05)
-        if not matched:
-            settle = time.monotonic() + CLIENT_MATCH_S
-            while time.monotonic() < settle:
+        client = self.create_client(kind, name)
+        try:
+            deadline = time.monotonic() + timeout_s
+            while not client.service_is_ready():
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f'service {name} is not available')
                 self.spin_once(0.05)
-            self.service_clients[key][1] = True
-        future = client.call_async(request or kind.Request())
-        while not future.done():
-            if time.monotonic() > deadline:
-                raise TimeoutError(f'service {name} did not answer in {timeout_s:g} s')
-            self.spin_once(0.05)
-        return future.result()
+            future = client.call_async(request or kind.Request())
+            while not future.done():
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f'service {name} did not answer in {timeout_s:g} s')
+                self.spin_once(0.05)
+            return future.result()
+        finally:
+            self.destroy_client(client)
 
     def spin_once(self, timeout_s: float) -> None:
         """Process pending callbacks."""
