@@ -22,7 +22,8 @@ from assembly_supervisor.assemblies.layers import PegKnowledge
 from assembly_supervisor.assemblies.peg_in_maze import (maze_automaton, maze_figures,
                                                         MazeParams)
 from assembly_supervisor.assembly import AssemblyRun
-from assembly_supervisor.automaton import Command, Sense
+from assembly_supervisor.automaton import Command, Context, Sense
+from assembly_supervisor.behaviours import Turn
 
 pytestmark = pytest.mark.unit
 
@@ -219,8 +220,6 @@ def test_a_layer_is_identified_within_the_tools_reach_with_the_key_along_minus_x
 def test_a_turn_the_robot_cannot_follow_is_blocked_not_arrived():
     # The key's yaw held 1 rad short of the attractor with no moment (a joint at its limit,
     # unfelt): the turn reports 'blocked' at the robot's yaw, never 'arrived'.
-    from assembly_supervisor.automaton import Context
-    from assembly_supervisor.behaviours import Turn
     turn = Turn(lambda ctx: 2.0, rate_rad_s=2.0, moment_limit_nm=0.5, stop_s=0.05)
     ctx = Context({})
     statuses = []
