@@ -36,7 +36,10 @@ def test_a_maze_without_detours_assembles_through_the_graph(tmp_path):
             message = start_assembly(client, '/assembly/start_peg_in_maze', 90.0)
             assert message.startswith('peg_in_maze started: seed 1'), message
             result = wait_result(client, 240.0)
-            assert result is not None, (tmp_path / 'graph.log').read_text()[-3000:]
+            # On a timeout: where the automaton got to (its state and last transitions).
+            events = [(e.get('time'), e.get('event'), e.get('to')) for e in client.events[-15:]]
+            assert result is not None, (client.assembly_state, events,
+                                        (tmp_path / 'graph.log').read_text()[-2000:])
         finally:
             client.close()
     assert result['outcome'] == 'assembled', result
