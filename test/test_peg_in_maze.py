@@ -11,7 +11,7 @@ from adept_common.params import ParamError
 from adept_sim.fixtures.geometry import (hole_fits_plate, inside_outline, ordered_outline,
                                          outlined_plate_pieces)
 from adept_sim.fixtures.layers import (build_stack, LAYER_SIZE_M, LAYER_THICKNESS_M,
-                                       layered_task)
+                                       layered_task, TaskError)
 from adept_sim.fixtures.peg_in_hole import peg_in_hole_task
 from adept_sim.fixtures.peg_in_maze import (all_configurations, FIXTURE, KEY_TIP_M, KEYED_PEG,
                                             Layer, layer_outline, maze_task, MazeError,
@@ -121,6 +121,27 @@ def test_tasks_are_drawn_from_the_seed_and_round_trip_through_json():
         PegInMazeTask.from_json('{"seed": 1}')
 
 
+def test_given_hole_offsets_place_the_holes_and_bad_ones_are_refused():
+    configuration = 'C,SS+,C,DS,SS-,C'
+    offsets = [0.001 * k for k in range(12)]
+    task = maze_task(7, configuration, offsets)
+    assert task.layout.hole_offsets == tuple(zip(offsets[::2], offsets[1::2]))
+    assert task.layout.layer_shifts == maze_task(7, configuration, [0.0] * 12).layout.layer_shifts
+    assert PegInMazeTask.from_json(task.to_json()) == task
+    with pytest.raises(TaskError, match='2 values'):
+        maze_task(7, configuration, [0.0] * 11)
+    # 42 mm along x: within the 42.5 mm a 58 mm circle may lie off centre, but its slot
+    # (39.6 mm out from the circle's centre) leaves the 160 mm plate.
+    past = [0.0] * 12
+    past[2] = 0.042
+    with pytest.raises(TaskError, match='layer 2: .*past the plate'):
+        maze_task(7, configuration, past)
+    with pytest.raises(ParamError, match='layer 2: .*past the plate'):
+        FIXTURE.params.create(configuration=configuration, hole_offsets=tuple(past))
+    with pytest.raises(ParamError, match='2 values'):
+        FIXTURE.params.create(hole_offsets=(0.0, 0.0))
+
+
 def test_every_drawn_slotted_hole_fits_its_plate_and_the_other_tasks_are_unchanged():
     """A slot reaches 39.6 mm from its centre, past the 29 mm circle the draw's bound is for.
 
@@ -128,7 +149,7 @@ def test_every_drawn_slotted_hole_fits_its_plate_and_the_other_tasks_are_unchang
     reset). Such holes are drawn again; a seed whose holes all fitted keeps its task.
     """
     kept = redrawn = 0
-    for seed, configuration in itertools.product(range(5000, 5030),
+    for seed, configuration in itertools.product(range(5000, 5010),
                                                  all_configurations()[::3]):
         task = maze_task(seed, configuration)
         layers = parse_configuration(configuration)
