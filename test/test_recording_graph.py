@@ -106,11 +106,15 @@ def test_record_replay_rerecord_gives_the_same_messages(tmp_path):
     assert set(replayed) == set(recorded)
     for topic, messages in recorded.items():
         assert replayed[topic] == messages, topic
-    # SIGKILL: the file is refused, its complete chunks recovered, in order.
+    # SIGKILL: the file is refused, its complete chunks recovered, in order, with no gap.
+    # (Where they start is discovery's business: on a slow machine that recorder matched
+    # the player after its first messages.)
     cut = only_bag(killed)
     with pytest.raises(BagError, match='bag recover'):
         list(read_messages(cut))
     result = recover(cut, tmp_path / 'recovered.mcap')
     joints = by_topic(tmp_path / 'recovered.mcap').get('/joint_states', [])
-    assert 0 < result['messages'] and joints == recorded['/joint_states'][:len(joints)]
+    assert 0 < result['messages'] and joints
+    first = recorded['/joint_states'].index(joints[0])
+    assert joints == recorded['/joint_states'][first:first + len(joints)]
     assert os.path.getsize(tmp_path / 'recovered.mcap') > 0
