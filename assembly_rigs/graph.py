@@ -5,25 +5,53 @@ ROS_DOMAIN_ID and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, and every process sta
 stopped on exit, also on failure.
 """
 
+import fcntl
 import itertools
 import math
 import os
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
 
 _counter = itertools.count()
+DOMAIN_IDS = 100
+_leases = {}          # domain id -> its lock file, held while this process lives (oldest first)
 # bringup escalates SIGINT -> SIGTERM -> SIGKILL over 10 s: wait for it longer than that
 # before killing the group, or a recorder still finishing its file is killed.
 STOP_TIMEOUT_S = 20.0
 
 
 def isolated_domain_id() -> int:
-    """Pick a domain id unlikely to be used by another graph on this machine (1..100)."""
-    return 1 + (os.getpid() * 13 + next(_counter) * 7) % 100
+    """Pick a domain id (1..100) that no other live process holds through this function.
+
+    Each pick keeps an exclusive lock on a file in the temporary directory for the rest of
+    the process's life, so parallel test workers, a demo and a bench get different domains.
+    Successive picks in one process differ too; with none left, this process's oldest pick
+    is taken again (its graph is long stopped).
+    """
+    start = os.getpid() * 13 + next(_counter) * 7
+    for k in range(DOMAIN_IDS):
+        domain = 1 + (start + k) % DOMAIN_IDS
+        if domain in _leases:
+            continue
+        lock = open(os.path.join(tempfile.gettempdir(), f'fga_ros_domain_{domain}.lock'), 'a')
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:                      # another live process holds it
+            lock.close()
+            continue
+        _leases[domain] = lock
+        return domain
+    if not _leases:
+        raise RuntimeError(f'no free ROS domain id in 1..{DOMAIN_IDS}: all are held by other '
+                           'processes')
+    domain = next(iter(_leases))
+    _leases[domain] = _leases.pop(domain)    # now the newest
+    return domain
 
 
 def isolated_env(domain_id: int) -> dict:
