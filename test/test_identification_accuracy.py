@@ -18,38 +18,48 @@ from assembly_rigs.identify import identified_yaml, OfflineRig, run_experiments
 pytestmark = pytest.mark.closed_loop
 
 
-def test_all_four_joints_identified_within_the_figures(ident):
-    rig = OfflineRig(seed=4211, noise=True)
+# Two actuators per run (as `identify --joint N` runs a subset), so that the two halves
+# take a test worker each; the others are held by the controller with the file's values.
+@pytest.mark.parametrize('actuators, seed', [((0, 1), 4211), ((2, 3), 4213)])
+def test_every_joint_identified_within_the_figures(ident, actuators, seed):
+    rig = OfflineRig(seed=seed, noise=True)
     try:
-        results = run_experiments(rig, ic.EXPERIMENTS, (0, 1, 2, 3), ident)
+        results = run_experiments(rig, ic.EXPERIMENTS, actuators, ident)
         true = identification_truth(rig.loop.world, np.array(ic.START_Q))
     finally:
         rig.close()
     motors, friction, inertia = (results[k] for k in ('motors', 'friction', 'inertia'))
-    for a in range(4):
+    assert set(motors) == set(friction) == set(inertia) == set(actuators)
+    for a in actuators:
         assert friction[a].coulomb == pytest.approx(true['coulomb'][a], rel=0.10), a
         assert inertia[a].inertia == pytest.approx(true['inertia'][a], rel=0.10), a
-    for a in (2, 3):
-        assert motors[a].gravity == pytest.approx(true['gravity'][a], rel=0.05), a
-        assert friction[a].load == pytest.approx(true['gravity'][a], rel=0.05), a
-    for a in (0, 1):
-        assert abs(motors[a].dead_band - true['dead_band'][a]) < 0.3, a
-    assert motors[2].gain == pytest.approx(true['gain3'], rel=0.05)
-    assert motors[2].offset == pytest.approx(true['output_offset'][2], abs=0.5)
-    # J2's wind-up (thesis 3.2) seen as the sweeps' slope, not as friction.
-    assert friction[1].position_slope == pytest.approx(true['windup_j2'], rel=0.25)
-    # The corrections found make the output what was desired (the thesis' repeat of 3.1).
-    for a in range(4):
+        if a in (2, 3):
+            assert motors[a].gravity == pytest.approx(true['gravity'][a], rel=0.05), a
+            assert friction[a].load == pytest.approx(true['gravity'][a], rel=0.05), a
+        else:
+            assert abs(motors[a].dead_band - true['dead_band'][a]) < 0.3, a
+        # The corrections found make the output what was desired (the thesis' repeat of 3.1).
         for desired, output in motors[a].check:
             assert output == pytest.approx(desired, rel=0.05, abs=0.05), (a, desired)
+    if 1 in actuators:
+        # J2's wind-up (thesis 3.2) seen as the sweeps' slope, not as friction.
+        assert friction[1].position_slope == pytest.approx(true['windup_j2'], rel=0.25)
+    if 2 in actuators:
+        assert motors[2].gain == pytest.approx(true['gain3'], rel=0.05)
+        assert motors[2].offset == pytest.approx(true['output_offset'][2], abs=0.5)
     # The file written from them is the schema the controller loads.
     base = yaml.safe_load(share_file('config/identified.yaml').read_text())
     data = ic.updated_identified(base, motors=motors, friction=friction, inertia=inertia)
     text = identified_yaml(data, {'experiments': list(ic.EXPERIMENTS),
-                                  'actuators': list(ic.ACTUATORS), 'conservative': True})
+                                  'actuators': [ic.ACTUATORS[a] for a in actuators],
+                                  'conservative': True})
     loaded = IdentifiedParams.from_dict(yaml.safe_load(text))
-    assert loaded.motor3_offset == pytest.approx(true['output_offset'][2], abs=0.5)
-    assert loaded.viscous_friction[3] == pytest.approx(true['viscous'][3], rel=0.25)
+    for a in actuators:
+        assert loaded.coulomb_friction[a] <= friction[a].coulomb + 1e-4, a   # conservative
+    if 2 in actuators:
+        assert loaded.motor3_offset == pytest.approx(true['output_offset'][2], abs=0.5)
+    if 3 in actuators:
+        assert loaded.viscous_friction[3] == pytest.approx(true['viscous'][3], rel=0.25)
 
 
 def test_sweeps_read_with_the_thesis_corrections_see_more_gravity_than_power_off(ident):
