@@ -402,10 +402,10 @@ def test_a_peg_sliding_in_along_the_rim_is_a_found_hole_under_the_thesis_thresho
         found_hole_n, assembled):
     # Measured on the fixture (seed 0, layer 5): 2-3 N sensed all the way down the hole. The
     # thesis' ~0 N read as 4 N sees that fall; 1 N does not, and the automaton, one layer
-    # behind the peg, never reaches ACCEPT.
+    # behind the peg, never reaches ACCEPT (in 3x the 13 s the 4 N run takes).
     peg = RimSlidingPeg([(0.0, 0.0), (0.009, 0.009), (0.0, -0.008)], rim_n=2.5)
     run, records = drive(peg, PegParams.create(found_hole_force_n=found_hole_n, **FAST),
-                         seconds=120.0)
+                         seconds=40.0)
     assert (run.result()['outcome'] == 'assembled') == assembled
     found = [r for r in records if r.event == 'found hole']
     if assembled:
