@@ -54,6 +54,7 @@ class GraphClient(Node):
         self.stamp_ns = None
         self.diagnostics = {}
         self.diagnostic_times = {}       # status name -> wall time of its last report
+        self._service_clients = {}       # (type, name) -> client, kept across calls
         self.executor_ = EventsExecutor()
         self.executor_.add_node(self)
 
@@ -104,24 +105,27 @@ class GraphClient(Node):
     def call(self, name: str, request=None, *, timeout_s: float = 10.0):
         """Call a Trigger (or, with a SetBool request, SetBool) service; return the response.
 
+        The service client is made on the first call to a name and kept: a client made anew
+        per call can lose the answer to its first request (the server's response writer may
+        not have matched its reader yet, which service_is_ready() does not tell).
         Raises TimeoutError when the service is not there or does not answer in time.
         """
         kind = SetBool if isinstance(request, SetBool.Request) else Trigger
-        client = self.create_client(kind, name)
-        try:
-            deadline = time.monotonic() + timeout_s
-            while not client.service_is_ready():
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f'service {name} is not available')
-                self.spin_once(0.05)
-            future = client.call_async(request or kind.Request())
-            while not future.done():
-                if time.monotonic() > deadline:
-                    raise TimeoutError(f'service {name} did not answer in {timeout_s:g} s')
-                self.spin_once(0.05)
-            return future.result()
-        finally:
-            self.destroy_client(client)
+        client = self._service_clients.get((kind, name))
+        if client is None:
+            client = self._service_clients[(kind, name)] = self.create_client(kind, name)
+        deadline = time.monotonic() + timeout_s
+        while not client.service_is_ready():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'service {name} is not available')
+            self.spin_once(0.05)
+        future = client.call_async(request or kind.Request())
+        while not future.done():
+            if time.monotonic() > deadline:
+                client.remove_pending_request(future)
+                raise TimeoutError(f'service {name} did not answer in {timeout_s:g} s')
+            self.spin_once(0.05)
+        return future.result()
 
     def spin_once(self, timeout_s: float) -> None:
         """Process pending callbacks."""
