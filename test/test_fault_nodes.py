@@ -111,10 +111,10 @@ def test_a_killed_sensor_is_named_the_controller_holds_and_the_bag_keeps_the_res
             assert result['reason'].startswith('no /ft_sensor/wrench (ft_sensor) for 5 s'), \
                 result['reason']
 
-            def holding():
+            def holding():          # past the 300 ms window checked below, with room
                 status = client.diagnostics.get('/nac_controller', {})
                 return status.get('safe_hold') == 'True' \
-                    and int(status.get('stale_sensor_cycles', 0)) > 100
+                    and int(status.get('stale_sensor_cycles', 0)) > 400
             assert wait_for(holding, client, 30.0), client.diagnostics.get('/nac_controller')
         finally:
             client.close()
