@@ -33,8 +33,12 @@ $(VENV)/.stamp-install: $(VENV)/.stamp-deps $(SOURCES)
 demo: install
 	$(BIN)/demo --set strategy=improved
 
+# The unit and closed-loop layers on both cores, then the graph layer alone (its lockstep
+# processes need the machine); both always run, and either failing fails the target.
 test: install
-	$(BIN)/python -m pytest -q test
+	$(BIN)/python -m pytest -q -n 2 -m 'not graph' test; unit=$$?; \
+	$(BIN)/python -m pytest -q -m graph test; graph=$$?; \
+	test $$unit -eq 0 -a $$graph -eq 0
 
 # The unit layer only (pure cores, in-process nodes): under a minute.
 test-fast: install
