@@ -168,6 +168,12 @@ def wait_for(predicate, client, timeout_s: float, period_s: float = 0.02) -> boo
     return False
 
 
+def subscribed_by(client, topic: str, node_name: str) -> bool:
+    """Whether the graph shows node_name subscribed to topic (as the client discovered it)."""
+    return any(info.node_name == node_name
+               for info in client.get_subscriptions_info_by_topic(topic))
+
+
 def lockstep_rate(args: list, *, window_s: float = 10.0) -> float:
     """Measure steps per wall second of a graph (bringup args) from /diagnostics (1 Hz)."""
     domain = isolated_domain_id()

@@ -15,7 +15,7 @@ from adept_common.resources import share_file
 from assembly_records.bag import read_messages
 from assembly_rigs.bringup import NODES, RECORDER, ros_args
 from assembly_rigs.graph import (complete_bags, GraphProcess, isolated_domain_id, make_client,
-                                 start_assembly, wait_for, wait_result)
+                                 start_assembly, subscribed_by, wait_for, wait_result)
 
 pytestmark = pytest.mark.graph
 
@@ -71,13 +71,20 @@ bag_recorder:
 """
 
 
-def pressing(graph, names):
-    """Start the nodes, then an assembly; return the client once it presses."""
+def pressing(graph, names, recorded=()):
+    """Start the nodes, then an assembly; return the client once it presses.
+
+    recorded: topics the recorder must have subscribed to before the assembly starts (its
+    discovery, like any subscriber's, can lag a publisher by seconds on a loaded machine).
+    """
     for name in names:
         graph.start(name)
     client = make_client(graph.domain, lockstep_topics=False)
     try:
         assert wait_for(lambda: client.task is not None, client, 60.0)
+        for topic in recorded:
+            assert wait_for(lambda: subscribed_by(client, topic, 'bag_recorder'), client,
+                            30.0), f'the recorder did not subscribe to {topic}'
         start_assembly(client, '/assembly/start_press_release', 90.0)
         assert wait_for(lambda: client.assembly_state == 'PRESS', client, 60.0)
     except BaseException:
@@ -102,7 +109,8 @@ def test_a_killed_sensor_is_named_the_controller_holds_and_the_bag_keeps_the_res
     graph = HandStarted(tmp_path, domain, params_for(bags))
     try:
         client = pressing(graph, ('bag_recorder', 'adept_sim', 'ft_sensor', 'nac_controller',
-                                  'assembly_supervisor'))
+                                  'assembly_supervisor'),
+                          recorded=('/ft_sensor/wrench', '/joint_commands', '/assembly/result'))
         try:
             graph.kill('ft_sensor')
             result = wait_result(client, 30.0)
