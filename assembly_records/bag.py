@@ -53,6 +53,12 @@ def message_class(type_name: str):
     return getattr(importlib.import_module(f'{package}.msg'), name)
 
 
+def decode(message):
+    """Deserialize a BagMessage into its message object (rclpy)."""
+    from rclpy.serialization import deserialize_message
+    return deserialize_message(message.data, message_class(message.type_name))
+
+
 def _interface_file(type_name: str, suffix: str) -> Path:
     package, _, name = normalize_type(type_name).partition('/msg/')
     for root in share_roots():

@@ -22,12 +22,7 @@ import numpy as np
 from adept_common.frames import UNTARED_FRAME
 from adept_common.robot import JOINT_NAMES
 from adept_common.timebase import NANOSECONDS as NS
-from assembly_records.bag import bag_info, BagError, message_class, read_messages
-
-
-def _decode(message):
-    from rclpy.serialization import deserialize_message
-    return deserialize_message(message.data, message_class(message.type_name))
+from assembly_records.bag import bag_info, BagError, decode as _decode, read_messages
 
 
 def _stamp(msg) -> int:
@@ -62,6 +57,53 @@ def cmd_recover(args) -> int:
     return 0
 
 
+class _FastStream:
+    """Decode a fixed-layout stream (joint states, wrenches) without building messages.
+
+    Each layout is learned from a message decoded the normal way (fast_cdr: the names,
+    counts and frame id are constants of the layout); a message of no learned layout is
+    decoded the normal way and teaches its own, up to MAX_LAYOUTS. Values are the normal
+    decoding's: a bag of ~20 000 steps decodes several times faster.
+    """
+
+    MAX_LAYOUTS = 8
+
+    def __init__(self, learn) -> None:
+        self.learn = learn      # msg -> (FixedLayout, key, blocks): key kept with the layout
+        self.layouts = []
+
+    def decode(self, message) -> tuple:
+        """Return (stamp_ns, blocks of float64 arrays, key) of one message."""
+        for layout, key in self.layouts:
+            fast = layout.decode(message.data)
+            if fast is not None:
+                return fast[0], fast[1], key
+        msg = _decode(message)
+        layout, key, blocks = self.learn(msg)
+        # A writer of another layout (e.g. padding past the template) is decoded normally.
+        if len(self.layouts) < self.MAX_LAYOUTS and layout.decode(message.data) is not None:
+            self.layouts.append((layout, key))
+        return _stamp(msg), blocks, key
+
+
+def _joint_state_layout(msg) -> tuple:
+    from adept_common.ros.fast_cdr import joint_state_layout
+    names = tuple(msg.name)
+    layout = joint_state_layout(names, position=len(msg.position), velocity=len(msg.velocity),
+                                effort=len(msg.effort), frame_id=msg.header.frame_id)
+    arm = sorted(names) == sorted(JOINT_NAMES) and len(msg.position) == len(names)
+    order = [names.index(name) for name in JOINT_NAMES] if arm else None
+    return layout, order, {'position': np.array(msg.position, dtype=float)}
+
+
+def _wrench_layout(msg) -> tuple:
+    from adept_common.ros.fast_cdr import wrench_stamped_layout
+    frame = msg.header.frame_id
+    f, t = msg.wrench.force, msg.wrench.torque
+    return wrench_stamped_layout(frame), frame != UNTARED_FRAME, {
+        'wrench': np.array([f.x, f.y, f.z, t.x, t.y, t.z])}
+
+
 def load_run(path) -> dict:
     """Decode what plots, renders and re-drives need from a bag (arrays keyed by name)."""
     from adept_common.resources import share_file
@@ -72,27 +114,30 @@ def load_run(path) -> dict:
     topics = ['/joint_states', '/ft_sensor/wrench', '/assembly/events', '/scene/task',
               '/assembly/result', '/scene/markers']
     present = [t for t in topics if t in bag_info(path)['topics']]
+    joints, wrenches = _FastStream(_joint_state_layout), _FastStream(_wrench_layout)
     for message in read_messages(path, topics=present):
-        msg = _decode(message)
         if message.topic == '/joint_states':
-            names = list(msg.name)
-            if sorted(names) == sorted(JOINT_NAMES):
-                order = [names.index(name) for name in JOINT_NAMES]
-                run['joints'][_stamp(msg)] = np.array(msg.position)[order]
-        elif message.topic == '/ft_sensor/wrench':
-            if msg.header.frame_id != UNTARED_FRAME:
-                f, t = msg.wrench.force, msg.wrench.torque
-                run['wrench'][_stamp(msg)] = np.array([f.x, f.y, f.z, t.z])
-        elif message.topic == '/assembly/events':
+            stamp, blocks, order = joints.decode(message)
+            if order is not None:
+                run['joints'][stamp] = blocks['position'][order]
+            continue
+        if message.topic == '/ft_sensor/wrench':
+            stamp, blocks, tared = wrenches.decode(message)
+            if tared:
+                run['wrench'][stamp] = blocks['wrench'][[0, 1, 2, 5]]
+            continue
+        if message.topic == '/scene/markers':      # large: decoded where a frame needs them
+            run['markers'].append((message.log_time_ns, message))
+            continue
+        msg = _decode(message)
+        if message.topic == '/assembly/events':
             run['events'].append(json.loads(msg.data))
         elif message.topic == '/scene/task':
             data = json.loads(msg.data)
             if data.get('name'):
                 run['task'] = msg.data
-        elif message.topic == '/assembly/result':
-            run['result'] = json.loads(msg.data)
         else:
-            run['markers'].append((message.log_time_ns, msg))
+            run['result'] = json.loads(msg.data)
     stamps = sorted(run['joints'])
     run['t'] = np.array(stamps) / NS
     run['pose'] = np.array([model.forward_kinematics(run['joints'][s]) for s in stamps]) \

@@ -13,6 +13,7 @@ import pybullet as pb
 
 from adept_common.resources import share_file
 from adept_common.timebase import NANOSECONDS as NS
+from assembly_records.bag import decode
 
 
 def _latest(times: list, t: float) -> int:
@@ -67,7 +68,7 @@ def render_gif(run: dict, out, *, fps: float = 10.0, speed: float = 2.0, width: 
             t = start + k * speed / fps
             world.reset(run['joints'][stamps[_latest(times, t)]])
             if fixture is not None and marker_times:
-                _, markers = run['markers'][_latest(marker_times, t)]
+                markers = decode(run['markers'][_latest(marker_times, t)][1])
                 poses = {(m.ns, m.id): ((m.pose.position.x, m.pose.position.y,
                                          m.pose.position.z),
                                         (m.pose.orientation.x, m.pose.orientation.y,

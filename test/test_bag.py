@@ -182,3 +182,46 @@ def test_the_player_refuses_a_broken_file_with_one_line(tmp_path):
     lines = [line for line in (done.stdout + done.stderr).splitlines() if line.strip()]
     assert lines == [f'bag_player: {path} is not an MCAP file (it does not begin with the '
                      'MCAP magic bytes)']
+
+
+def test_a_runs_streams_decode_as_rclpy_decodes_them_whatever_their_layouts(tmp_path):
+    """load_run's fixed-layout decoding gives rclpy's values, for every layout in a bag."""
+    from assembly_records.bag_cli import load_run
+    from adept_common.frames import UNTARED_FRAME
+    rng = np.random.default_rng(7)
+    messages, joints, wrenches = [], {}, {}
+    for k in range(120):
+        t = (k + 1) * 1_000_000
+        stamp = Time(sec=t // 10**9, nanosec=t % 10**9)
+        # The arm's names in two orders, a state of other joints, a state without efforts.
+        names = ['joint1', 'joint2', 'joint3', 'joint4'] if k % 3 else \
+            ['joint3', 'joint1', 'joint4', 'joint2']
+        position = rng.normal(size=4)
+        msg = JointState(name=names, position=list(position),
+                         velocity=[] if k % 4 == 0 else list(rng.normal(size=4)),
+                         effort=[] if k % 5 == 0 else list(rng.normal(size=4)))
+        msg.header.stamp = stamp
+        if k % 7 == 0:
+            msg.header.frame_id = 'other'
+        messages.append(('/joint_states', 'sensor_msgs/msg/JointState', msg, t))
+        arm = ('joint1', 'joint2', 'joint3', 'joint4')
+        joints[t] = position[[names.index(n) for n in arm]]
+        rcc = JointState(name=['rcc_x', 'rcc_y'], position=[0.1, 0.2])
+        rcc.header.stamp = Time(sec=0, nanosec=t + 1)
+        messages.append(('/joint_states', 'sensor_msgs/msg/JointState', rcc, t))
+        wrench = WrenchStamped()
+        wrench.header.stamp = stamp
+        wrench.header.frame_id = UNTARED_FRAME if k % 6 == 0 else 'jr3_sensor'
+        values = rng.normal(size=6)
+        f, m = wrench.wrench.force, wrench.wrench.torque
+        f.x, f.y, f.z, m.x, m.y, m.z = map(float, values)
+        messages.append(('/ft_sensor/wrench', 'geometry_msgs/msg/WrenchStamped', wrench, t))
+        if k % 6:
+            wrenches[t] = values[[0, 1, 2, 5]]
+    write_sample(tmp_path / 'run.mcap', messages)
+    run = load_run(tmp_path / 'run.mcap')
+    assert sorted(run['joints']) == sorted(joints)
+    for t, position in joints.items():
+        assert np.array_equal(run['joints'][t], position)
+    assert np.array_equal(np.round(run['wt'] * 1e9), np.array(sorted(wrenches), float))
+    assert np.array_equal(run['w'], np.array([wrenches[t] for t in sorted(wrenches)]))
