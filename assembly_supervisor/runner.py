@@ -71,7 +71,7 @@ class CommandThrottle:
             spring = np.isnan(command.force)
             drift = np.abs(sent.at((stamp_ns + self.lead_ns - sent_ns) / NS) - command.pose)
             same_force = np.array_equal(np.isnan(sent.force), spring) and \
-                np.allclose(np.nan_to_num(sent.force), np.nan_to_num(command.force))
+                _close(np.nan_to_num(sent.force), np.nan_to_num(command.force))
             if same_force and sent.enabled == command.enabled \
                     and np.all(np.abs(sent.velocity - command.velocity)
                                < self.velocity_tolerance) \
@@ -82,6 +82,14 @@ class CommandThrottle:
         self.sent = (at_ns, command)
         self.sent_count += 1
         return at_ns
+
+
+def _close(a: np.ndarray, b: np.ndarray) -> bool:
+    """Return np.allclose(a, b) with its default tolerances, for finite arrays.
+
+    One per tick: the same test without allclose's general handling of inf and nan.
+    """
+    return bool(np.all(np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b)))
 
 
 @dataclass

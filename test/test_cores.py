@@ -197,6 +197,11 @@ def test_throttle_sends_only_what_the_controller_cannot_extrapolate():
                       force=np.array([np.nan, np.nan, -20.0, np.nan]))
     assert throttle.decide(100 * MS, pressed) == 105 * MS     # a force change is sent
     assert throttle.sent_count == 3
+    # Forces compare as np.allclose does (relative 1e-5): noise below it is not a change.
+    for scale, sent in ((1.0 + 2e-6, False), (1.0 + 5e-5, True)):
+        again = Command(pose=pressed.pose, velocity=pressed.velocity,
+                        force=pressed.force * scale)
+        assert (throttle.decide(100 * MS, again) is not None) == sent, scale
 
 
 class Still(Behaviour):
