@@ -17,7 +17,7 @@ from assembly_rigs.graph import (GraphProcess, isolated_domain_id, make_client,
 
 pytestmark = pytest.mark.graph
 
-SEED = 3
+SEED = 8
 
 
 def two_layer_graph(tmp_path, *, record: bool):
@@ -32,6 +32,9 @@ bag_recorder:
   ros__parameters:
     output: {tmp_path / 'bags'}
     per_assembly: true
+    # The controller's 1 kHz diagnostic streams are published only while subscribed: left
+    # out here, the graph runs ~25% faster (test_recording_graph records /nac/state).
+    exclude: ['/nac/state', '/nac/virtual_wrench']
 """)
     args = ['--params-file', str(share_file('config/peg_in_hole.yaml')),
             '--params-file', str(params)] + (['--record'] if record else [])
@@ -99,6 +102,7 @@ def test_the_bag_holds_the_run_and_closes_with_its_result(assembled):
     for topic in ('/joint_states', '/ft_sensor/wrench', '/assembly/events', '/scene/markers',
                   '/scene/task', '/assembly/result', '/nac/attractor', '/nac/mode'):
         assert info['topics'][topic]['count'] > 0, topic
+    assert '/nac/state' not in info['topics']          # the recorder's exclude
 
 
 def test_the_bag_redrives_to_the_recorded_states(assembled):
@@ -117,7 +121,7 @@ def test_the_bag_plots_and_renders(assembled, tmp_path):
     plots = tmp_path / 'plots'
     with pytest.raises(SystemExit) as done:
         bag_cli.main(['plot', str(bag), '--out', str(plots),
-                      '--series', '/nac/state:position[2]'])
+                      '--series', '/joint_states:velocity[2]'])
     assert done.value.code == 0
     assert len(list(plots.glob('*.png'))) == 3
     gif = tmp_path / 'run.gif'

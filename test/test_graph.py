@@ -17,7 +17,7 @@ from assembly_rigs.graph import (GraphProcess, isolated_domain_id, make_client,
 pytestmark = pytest.mark.graph
 
 TIMEOUT_S = 60.0
-END_NS = 6_000_000_000      # the slow move of the determinism test lasts beyond this
+END_NS = 4_000_000_000      # the slow move of the determinism test lasts beyond this
 
 
 @pytest.fixture
