@@ -71,7 +71,7 @@ class CommandThrottle:
             spring = np.isnan(command.force)
             drift = np.abs(sent.at((stamp_ns + self.lead_ns - sent_ns) / NS) - command.pose)
             same_force = np.array_equal(np.isnan(sent.force), spring) and \
-                _close(np.nan_to_num(sent.force), np.nan_to_num(command.force))
+                _same_forces(sent.force, command.force, spring)
             if same_force and sent.enabled == command.enabled \
                     and np.all(np.abs(sent.velocity - command.velocity)
                                < self.velocity_tolerance) \
@@ -84,11 +84,15 @@ class CommandThrottle:
         return at_ns
 
 
-def _close(a: np.ndarray, b: np.ndarray) -> bool:
-    """Return np.allclose(a, b) with its default tolerances, for finite arrays.
+def _same_forces(a: np.ndarray, b: np.ndarray, spring: np.ndarray) -> bool:
+    """Whether two force overrides with NaN (spring) on the same axes are the same.
 
-    One per tick: the same test without allclose's general handling of inf and nan.
+    np.allclose(np.nan_to_num(a), np.nan_to_num(b)) with its default tolerances; once per
+    tick, so the finite case (every override a behaviour gives) skips their general paths.
     """
+    a, b = np.where(spring, 0.0, a), np.where(spring, 0.0, b)
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        return bool(np.allclose(np.nan_to_num(a), np.nan_to_num(b)))
     return bool(np.all(np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b)))
 
 

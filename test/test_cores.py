@@ -202,6 +202,11 @@ def test_throttle_sends_only_what_the_controller_cannot_extrapolate():
         again = Command(pose=pressed.pose, velocity=pressed.velocity,
                         force=pressed.force * scale)
         assert (throttle.decide(100 * MS, again) is not None) == sent, scale
+    # A force of 1e308 (nan_to_num's largest, as np.inf) is a value like any other.
+    huge = Command(pose=pressed.pose, velocity=pressed.velocity,
+                   force=np.array([np.nan, np.nan, np.inf, np.nan]))
+    assert throttle.decide(100 * MS, huge) is not None
+    assert throttle.decide(100 * MS, huge) is None
 
 
 class Still(Behaviour):
