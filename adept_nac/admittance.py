@@ -137,12 +137,12 @@ class AdmittanceController:
     def _virtual_wrench(self, p_attr, v_attr, p, v, override) -> tuple:
         g = self.gains
         error = np.asarray(p_attr, float) - p
-        distance_clamped = bool(np.any(np.abs(error) > g.max_distance))
+        distance_clamped = bool((np.abs(error) > g.max_distance).any())
         error = np.clip(error, -g.max_distance, g.max_distance)
         spring = g.k_vir @ error
         spring = np.where(override.selection, override.wrench, spring)
         f_vir = spring + g.b_vir @ (np.asarray(v_attr, float) - v)
-        wrench_clamped = bool(np.any(np.abs(f_vir) > g.max_wrench))
+        wrench_clamped = bool((np.abs(f_vir) > g.max_wrench).any())
         return np.clip(f_vir, -g.max_wrench, g.max_wrench), distance_clamped, wrench_clamped
 
     def update(self, q: np.ndarray, qd: np.ndarray, p_attr: np.ndarray, v_attr: np.ndarray,

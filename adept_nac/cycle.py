@@ -193,7 +193,7 @@ class ControllerCycle:
             self.pending_targets = [t for t in self.pending_targets if t[0] > stamp_ns]
         self.attractor, attractor_velocity, override = self.track.at(stamp_ns)
         f_env = np.asarray(f_env, float)
-        if np.any(np.abs(f_env) > MAX_SENSED_WRENCH):
+        if (np.abs(f_env) > MAX_SENSED_WRENCH).any():
             self.sensed_clamps += 1
             f_env = np.clip(f_env, -MAX_SENSED_WRENCH, MAX_SENSED_WRENCH)
         self.cycles += 1
@@ -208,7 +208,7 @@ class ControllerCycle:
         f_vir = None
         if self.mode == 'raw':
             command = self._raw_command(stamp_ns, q, qd)
-            if np.any(np.abs(command) >= self.ident.command_limit):
+            if (np.abs(command) >= self.ident.command_limit).any():
                 self.saturated_cycles += 1
             return CycleOutput(command, np.asarray(q, float), events=events)
         if self.mode == 'pd':
@@ -227,13 +227,13 @@ class ControllerCycle:
             f_vir = info.f_vir
         command = actuator_command(tau_joint, self.model.coupling, self.ident,
                                    friction_ff=friction_ff)
-        if not np.all(np.isfinite(command)):
+        if not np.isfinite(command).all():
             # The last line of defence: no input above should get here, none may pass.
             self.nonfinite_commands += 1
             events.append('non-finite command zeroed (model restarted at the robot)')
             self.admittance.reset(q)
             command = np.zeros(4)
-        if np.any(np.abs(command) >= self.ident.command_limit):
+        if (np.abs(command) >= self.ident.command_limit).any():
             self.saturated_cycles += 1
         return CycleOutput(command, state, f_vir, events)
 
@@ -252,7 +252,7 @@ class ControllerCycle:
         effort = pd.update(psi - sine, psi_dot - sine_rate)
         velocity_ref = (pd.reference - before) / self.dt_s + sine_rate
         free = ~np.asarray(raw.servo)
-        if np.any(free):
+        if free.any():
             # An actuator without servo: its reference and target follow it and its
             # integral stays empty, so servoing it again holds it where it is (bumpless).
             pd.reference = np.where(free, psi, pd.reference)

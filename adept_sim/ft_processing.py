@@ -131,7 +131,7 @@ class FtProcessor:
         noisy = raw + self.rng.normal(0.0, 1.0, 6) * self.config.noise_std
         decoupled = self.config.decoupling @ noisy
         limit = self.config.saturation_force_n
-        self.saturated = bool(np.any(np.abs(decoupled[:2]) > limit))
+        self.saturated = bool((np.abs(decoupled[:2]) > limit).any())
         if self.saturated:
             self.saturation_count += 1
             decoupled[:2] = np.clip(decoupled[:2], -limit, limit)

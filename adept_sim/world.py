@@ -268,7 +268,7 @@ class AdeptWorld:
     def step(self, command: np.ndarray) -> None:
         """Apply the actuator effort command for one control period and advance the world."""
         command = np.asarray(command, dtype=float)
-        if command.shape != (4,) or not np.all(np.isfinite(command)):
+        if command.shape != (4,) or not np.isfinite(command).all():
             raise WorldError('a command needs four finite actuator efforts')
         for _ in range(self.substeps):
             self._substep(command)

@@ -73,9 +73,9 @@ class CommandThrottle:
             same_force = np.array_equal(np.isnan(sent.force), spring) and \
                 _same_forces(sent.force, command.force, spring)
             if same_force and sent.enabled == command.enabled \
-                    and np.all(np.abs(sent.velocity - command.velocity)
-                               < self.velocity_tolerance) \
-                    and np.all(drift[spring] < self.pose_tolerance):
+                    and (np.abs(sent.velocity - command.velocity)
+                         < self.velocity_tolerance).all() \
+                    and (drift[spring] < self.pose_tolerance).all():
                 self.skipped += 1
                 return None
         at_ns = stamp_ns + self.lead_ns
@@ -93,7 +93,7 @@ def _same_forces(a: np.ndarray, b: np.ndarray, spring: np.ndarray) -> bool:
     a, b = np.where(spring, 0.0, a), np.where(spring, 0.0, b)
     if not (np.isfinite(a).all() and np.isfinite(b).all()):
         return bool(np.allclose(np.nan_to_num(a), np.nan_to_num(b)))
-    return bool(np.all(np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b)))
+    return bool((np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b)).all())
 
 
 @dataclass
