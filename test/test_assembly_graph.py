@@ -33,7 +33,7 @@ bag_recorder:
     output: {tmp_path / 'bags'}
     per_assembly: true
     # The controller's 1 kHz diagnostic streams are published only while subscribed: left
-    # out here, the graph runs ~25% faster (test_recording_graph records /nac/state).
+    # out here, the graph ran 15% faster (test_recording_graph records /nac/state).
     exclude: ['/nac/state', '/nac/virtual_wrench']
 """)
     args = ['--params-file', str(share_file('config/peg_in_hole.yaml')),
