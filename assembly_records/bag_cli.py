@@ -19,7 +19,7 @@ import sys
 
 import numpy as np
 
-from adept_common.frames import UNTARED_FRAME
+from adept_common.frames import BASE_FRAME, UNTARED_FRAME
 from adept_common.robot import JOINT_NAMES
 from adept_common.timebase import NANOSECONDS as NS
 from assembly_records.bag import bag_info, BagError, decode as _decode, read_messages
@@ -57,74 +57,39 @@ def cmd_recover(args) -> int:
     return 0
 
 
-class _FastStream:
-    """Decode a fixed-layout stream (joint states, wrenches) without building messages.
-
-    Each layout is learned from a message decoded the normal way (fast_cdr: the names,
-    counts and frame id are constants of the layout); a message of no learned layout is
-    decoded the normal way and teaches its own, up to MAX_LAYOUTS. Values are the normal
-    decoding's: a bag of ~20 000 steps decodes several times faster.
-    """
-
-    MAX_LAYOUTS = 8
-
-    def __init__(self, learn) -> None:
-        self.learn = learn      # msg -> (FixedLayout, key, blocks): key kept with the layout
-        self.layouts = []
-
-    def decode(self, message) -> tuple:
-        """Return (stamp_ns, blocks of float64 arrays, key) of one message."""
-        for layout, key in self.layouts:
-            fast = layout.decode(message.data)
-            if fast is not None:
-                return fast[0], fast[1], key
-        msg = _decode(message)
-        layout, key, blocks = self.learn(msg)
-        # A writer of another layout (e.g. padding past the template) is decoded normally.
-        if len(self.layouts) < self.MAX_LAYOUTS and layout.decode(message.data) is not None:
-            self.layouts.append((layout, key))
-        return _stamp(msg), blocks, key
-
-
-def _joint_state_layout(msg) -> tuple:
-    from adept_common.ros.fast_cdr import joint_state_layout
-    names = tuple(msg.name)
-    layout = joint_state_layout(names, position=len(msg.position), velocity=len(msg.velocity),
-                                effort=len(msg.effort), frame_id=msg.header.frame_id)
-    arm = sorted(names) == sorted(JOINT_NAMES) and len(msg.position) == len(names)
-    order = [names.index(name) for name in JOINT_NAMES] if arm else None
-    return layout, order, {'position': np.array(msg.position, dtype=float)}
-
-
-def _wrench_layout(msg) -> tuple:
-    from adept_common.ros.fast_cdr import wrench_stamped_layout
-    frame = msg.header.frame_id
-    f, t = msg.wrench.force, msg.wrench.torque
-    return wrench_stamped_layout(frame), frame != UNTARED_FRAME, {
-        'wrench': np.array([f.x, f.y, f.z, t.x, t.y, t.z])}
-
-
 def load_run(path) -> dict:
     """Decode what plots, renders and re-drives need from a bag (arrays keyed by name)."""
     from adept_common.resources import share_file
     from adept_common.robot import RobotModel
+    from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
+    from adept_common.ros.messages import decode_wrench, joint_order
     model = RobotModel.from_file(share_file('urdf/adept_one.urdf'))
     run = {'joints': {}, 'wrench': {}, 'events': [], 'task': None, 'result': None,
            'markers': []}
     topics = ['/joint_states', '/ft_sensor/wrench', '/assembly/events', '/scene/task',
               '/assembly/result', '/scene/markers']
     present = [t for t in topics if t in bag_info(path)['topics']]
-    joints, wrenches = _FastStream(_joint_state_layout), _FastStream(_wrench_layout)
+    # The nodes' lockstep layouts first (no message objects), any other the normal way.
+    joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
+    wrench_layouts = {BASE_FRAME: wrench_stamped_layout(BASE_FRAME)}
     for message in read_messages(path, topics=present):
         if message.topic == '/joint_states':
-            stamp, blocks, order = joints.decode(message)
-            if order is not None:
-                run['joints'][stamp] = blocks['position'][order]
+            fast = joint_layout.decode(message.data)
+            if fast is not None:
+                run['joints'][fast[0]] = fast[1]['position']
+            else:
+                msg = _decode(message)
+                order = joint_order(tuple(msg.name))
+                if order is not None:
+                    run['joints'][_stamp(msg)] = np.array(msg.position)[order]
             continue
         if message.topic == '/ft_sensor/wrench':
-            stamp, blocks, tared = wrenches.decode(message)
-            if tared:
-                run['wrench'][stamp] = blocks['wrench'][[0, 1, 2, 5]]
+            decoded = decode_wrench(wrench_layouts, message.data)
+            if decoded is None:
+                raise BagError(f'{path}: a /ft_sensor/wrench message is not a WrenchStamped')
+            stamp_ns, wrench, frame = decoded
+            if frame != UNTARED_FRAME:
+                run['wrench'][stamp_ns] = wrench[[0, 1, 2, 5]]
             continue
         if message.topic == '/scene/markers':      # large: decoded where a frame needs them
             run['markers'].append((message.log_time_ns, message))
