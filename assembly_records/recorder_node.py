@@ -7,7 +7,9 @@ sim time under use_sim_time, interpolated between /clock ticks at the measured r
 publish_time is the message's stamp when its first field is a header or a time.
 Services ~/start, ~/stop, ~/pause, ~/resume; splits by size or duration; in per_assembly
 mode one file per assembly (named after task, seed and time), closed with the result as MCAP
-metadata. SIGINT/SIGTERM finish the file.
+metadata once the stamped streams live at the result's end time have delivered that step
+(they come from other processes than the result and may arrive after it; at most
+END_GRACE_S of wall time). SIGINT/SIGTERM finish the file.
 """
 
 import json
@@ -33,6 +35,8 @@ from assembly_records.policy import (assembly_file_name, PolicyError, SimClock, 
 RESULT_TOPIC = '/assembly/result'
 COMPRESSIONS = ('zstd', 'lz4', 'none')
 DEPTH = 1000                    # 1 kHz topics: room for a second of backlog
+END_GRACE_S = 1.0               # wall time an ended assembly's file waits for its last step
+LIVE_WINDOW_NS = 50_000_000     # a stream last stamped this close to the end is live
 
 
 def qos_dict(profile) -> dict:
@@ -89,6 +93,8 @@ class RecorderNode(Node):
         self.files = []
         self.split_index = 0
         self.base_name = None
+        self.ending = None              # an ended assembly's file waiting for its last step
+        self.file_stamps = {}           # stamped topic -> (last stamp, last period) in the file
         self.subscribed = {}            # topic -> (type, qos dicts, stamp first?)
         self.received = {}
         self.written = {}
@@ -106,6 +112,7 @@ class RecorderNode(Node):
             self.create_service(Trigger, f'~/{name}', callback)
         wall_timer(self, self.get_parameter('discovery_period_s').value, self._discover)
         wall_timer(self, 1.0, self._publish_diagnostics)
+        wall_timer(self, 0.1, self._check_ending)
         if self.get_parameter('autostart').value and not self.per_assembly:
             self._open(self.get_parameter('name').value)
         self._discover()
@@ -218,6 +225,8 @@ class RecorderNode(Node):
             return
         first = self.subscribed[topic][2]
         publish_ns = leading_stamp_ns(data) if first else log_ns
+        if self.ending is not None and first and not self._before_end(topic, publish_ns):
+            return
         try:
             if topic not in self.writer.channels:
                 self._add_topic(topic)
@@ -228,11 +237,34 @@ class RecorderNode(Node):
                                     throttle_duration_sec=1.0)
             return
         self.written[topic] += 1
-        self._maybe_split()
+        if first:
+            last = self.file_stamps.get(topic, (None, None))[0]
+            self.file_stamps[topic] = (publish_ns, None if last is None else publish_ns - last)
+        if self.ending is not None and not self.ending['waiting']:
+            self._close()
+        else:
+            self._maybe_split()
+
+    def _before_end(self, topic: str, stamp_ns: int) -> bool:
+        """While an ended assembly's file waits: whether this stamped message belongs in it."""
+        if stamp_ns >= self.ending['end_ns']:
+            self.ending['waiting'].discard(topic)          # this stream reached the end
+        if stamp_ns > self.ending['end_ns']:
+            if not self.ending['waiting']:
+                self._close()
+            return False
+        return True
+
+    def _check_ending(self) -> None:
+        if self.ending is not None and time.monotonic() > self.ending['deadline']:
+            waiting = sorted(self.ending['waiting'])
+            self.get_logger().warning(f'closing {self.writer.path} without the last step of '
+                                      f'{waiting} ({END_GRACE_S} s after the result)')
+            self._close()
 
     def _maybe_split(self) -> None:
         w = self.writer
-        if self.split.due(w.bytes_written, w.first_ns, w.last_ns):
+        if self.ending is None and self.split.due(w.bytes_written, w.first_ns, w.last_ns):
             self.split_index += 1
             self._close()
             self._open(self.base_name, split=True)
@@ -251,7 +283,28 @@ class RecorderNode(Node):
             self.writer.add_metadata('assembly_result', {
                 k: json.dumps(v) if isinstance(v, (dict, list)) else v
                 for k, v in result.items()})
+            self._end_assembly(result)
+
+    def _end_assembly(self, result: dict) -> None:
+        """Close now, or once the live stamped streams have delivered the end's step.
+
+        The result comes from the supervisor; the joint states and wrench the supervisor
+        decided on come from the simulator and the sensor, and may be received after it.
+        """
+        end_s = result.get('end_time_s')
+        if end_s is None:                   # a result without its end time (before 0.3)
             self._close()
+            return
+        end_ns = round(end_s * 1e9)
+        # A live stream whose next message, at its pace, is due by the end has one to come.
+        waiting = {t for t, (last, period) in self.file_stamps.items()
+                   if period and end_ns - LIVE_WINDOW_NS <= last < end_ns
+                   and last + period <= end_ns}
+        if not waiting:
+            self._close()
+            return
+        self.ending = {'end_ns': end_ns, 'waiting': waiting,
+                       'deadline': time.monotonic() + END_GRACE_S}
 
     # --- files ---------------------------------------------------------------------------
     def _open(self, name: str, split: bool = False) -> None:
@@ -274,6 +327,7 @@ class RecorderNode(Node):
         if self.writer is None:
             return
         writer, self.writer = self.writer, None
+        self.ending, self.file_stamps = None, {}
         writer.close()
         self.get_logger().info(f'closed {writer.path}: {writer.count} messages')
 

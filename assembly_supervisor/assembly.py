@@ -2,8 +2,8 @@
 
 Pure Python (no rclpy): the assembly_supervisor node and the offline runner both use it.
 The result is one JSON-ready dict of the same shape for every assembly: task, seed,
-controller, rcc, strategy, success, outcome, reason, total_time_s (sim time), figures, and
-the assembly's parameters.
+controller, rcc, strategy, success, outcome, reason, start_time_s, end_time_s and
+total_time_s (sim time), figures, and the assembly's parameters.
 """
 
 from dataclasses import dataclass
@@ -106,7 +106,7 @@ class AssemblyRun:
             figures.update(self.figures_for(a))
         return dict(self.meta, success=a.outcome == 'assembled', outcome=a.outcome,
                     reason=a.reason, final_state=a.state_name,
-                    start_time_s=round(self.t0 or 0.0, 6),
+                    start_time_s=round(self.t0 or 0.0, 6), end_time_s=round(self.t or 0.0, 6),
                     total_time_s=round((self.t or 0.0) - (self.t0 or 0.0), 3),
                     figures=figures)
 

@@ -118,3 +118,75 @@ def test_bad_selection_is_refused(ros, tmp_path):
     finally:
         recorder.destroy_node()
     assert not list(tmp_path.glob('*.mcap'))          # autostart false: no file
+
+
+def test_an_assembly_file_waits_for_the_last_step_of_its_live_streams(ros, tmp_path,
+                                                                      monkeypatch):
+    """The result may be received before the same step's joint states (other processes)."""
+    import json
+
+    from rclpy.serialization import deserialize_message
+
+    from assembly_records import recorder_node
+    from assembly_records.recorder_node import RecorderNode
+    monkeypatch.setattr(recorder_node, 'END_GRACE_S', 0.3)
+    recorder = RecorderNode(parameter_overrides=[
+        Parameter('output', value=str(tmp_path)), Parameter('per_assembly', value=True),
+        Parameter('topics', value=['/js', '/assembly/result']),
+        Parameter('discovery_period_s', value=0.1)])
+    source = Node('source')
+    joints = source.create_publisher(JointState, '/js', 100)
+    results = source.create_publisher(String, '/assembly/result', 10)
+    executor = EventsExecutor()
+    executor.add_node(recorder)
+    executor.add_node(source)
+
+    def state(ms):
+        msg = JointState(name=['j'], position=[float(ms)])
+        msg.header.stamp.nanosec = ms * 1_000_000
+        joints.publish(msg)
+        assert spin_until(executor, lambda: recorder.received['/js'] == state.sent + 1)
+        state.sent += 1
+    state.sent = 0
+
+    def result(seed, end_ms=None):
+        count = recorder.received['/assembly/result']
+        body = {'task': 'ring', 'seed': seed, 'outcome': None if end_ms is None else 'done'}
+        if end_ms is not None:
+            body['end_time_s'] = end_ms / 1000.0
+        results.publish(String(data=json.dumps(body)))
+        assert spin_until(executor, lambda: recorder.received['/assembly/result'] > count)
+
+    try:
+        assert spin_until(executor, lambda: set(recorder.subscribed) == {
+            '/js', '/assembly/result'} and joints.get_subscription_count() > 0)
+        result(1)
+        for ms in range(1, 12):
+            state(ms)
+        result(1, end_ms=12)            # before the step it was decided on
+        assert recorder.writer is not None
+        state(12)                       # the end's step: written, and the file closes
+        assert recorder.writer is None
+        state(13)                       # between assemblies: not recorded
+        result(2)
+        for ms in range(20, 25):
+            state(ms)
+        result(2, end_ms=24)            # every step in: closes at once
+        assert recorder.writer is None
+        result(3)
+        for ms in range(30, 35):
+            state(ms)
+        result(3, end_ms=36)            # the stream stops: closed after the grace
+        assert recorder.writer is not None
+        assert spin_until(executor, lambda: recorder.writer is None, 2.0)
+    finally:
+        executor.shutdown()
+        files = [tmp_path / os.path.basename(f) for f in recorder.files]
+        recorder.destroy_node()
+        source.destroy_node()
+    assert [f.name.split('_2')[0] for f in files] == ['ring_seed1', 'ring_seed2', 'ring_seed3']
+    for path, steps in zip(files, (range(1, 13), range(20, 25), range(30, 35))):
+        positions = [deserialize_message(m.data, JointState).position[0]
+                     for m in read_messages(path, topics=['/js'])]
+        assert positions == [float(ms) for ms in steps], path
+        assert json.loads(bag_info(path)['metadata']['assembly_result']['seed']) > 0
