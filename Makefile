@@ -46,6 +46,7 @@ test-fast: install
 
 bench: install
 	$(BIN)/python bench/lockstep.py
+	$(BIN)/python bench/contact_physics.py
 	$(BIN)/python bench/nac_claims.py
 	$(BIN)/python bench/peg_in_hole.py
 	$(BIN)/python bench/recorder.py

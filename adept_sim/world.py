@@ -48,6 +48,13 @@ REGRASP_ANGLE_RAD = math.radians(5.0)
 # An operator's hand on the tool (robot identification, thesis 3.1): a rigid hold of the TCP
 # far stronger than anything the sensor can read (85 N), so the hand never slips.
 HAND_MAX_FORCE_N = 3000.0
+# The part's contacts enter the solver only within this distance (Bullet's contact
+# processing threshold; by default every point of the ~1.2 mm breaking distance did, and
+# in a holed-layer search 40-70% of the part's points lay farther than 0.1 mm). 0.2 mm is
+# 0.2 m/s for one 1 ms step, 2.5 times the part's landing speed (~80 mm/s) and 4 times its
+# fastest commanded speed: a contact reached within the next step is still a (speculative)
+# constraint. The seeded trials came out bit for bit the same, with less physics per step.
+PART_CONTACT_PROCESSING_M = 2e-4
 
 
 class WorldError(RuntimeError):
@@ -118,6 +125,7 @@ class AdeptWorld:
         self._part_dynamics = pb.getDynamicsInfo(self.robot, self.part_link, physicsClientId=c)
         self._part_friction = part.friction
         pb.changeDynamics(self.robot, self.part_link, lateralFriction=part.friction,
+                          contactProcessingThreshold=PART_CONTACT_PROCESSING_M,
                           physicsClientId=c)
         moving_mass = sum(pb.getDynamicsInfo(self.robot, i, physicsClientId=c)[0]
                           for i in self._links_below(self.arm[2]))
@@ -562,6 +570,7 @@ class AdeptWorld:
         pb.setCollisionFilterGroupMask(self.free_part, -1, *self.part_collision,
                                        physicsClientId=c)
         pb.changeDynamics(self.free_part, -1, lateralFriction=self._part_friction,
+                          contactProcessingThreshold=PART_CONTACT_PROCESSING_M,
                           physicsClientId=c)
         # The part's top sits between the fingers: it never collides with the gripper.
         pb.setCollisionFilterPair(self.robot, self.free_part, self.link_index['gripper'], -1, 0,
