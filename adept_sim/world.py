@@ -53,7 +53,8 @@ HAND_MAX_FORCE_N = 3000.0
 # in a holed-layer search 40-70% of the part's points lay farther than 0.1 mm). 0.2 mm is
 # 0.2 m/s for one 1 ms step, 2.5 times the part's landing speed (~80 mm/s) and 4 times its
 # fastest commanded speed: a contact reached within the next step is still a (speculative)
-# constraint. The seeded trials came out bit for bit the same, with less physics per step.
+# constraint. bench/contact_physics.py: 0.77-1.0 of the physics per step; the six-layer
+# peg-in-hole bench kept its outcomes and times (README, Benchmark).
 PART_CONTACT_PROCESSING_M = 2e-4
 
 
