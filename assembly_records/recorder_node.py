@@ -226,6 +226,7 @@ class RecorderNode(Node):
         first = self.subscribed[topic][2]
         publish_ns = leading_stamp_ns(data) if first else log_ns
         if self.ending is not None and first and not self._before_end(topic, publish_ns):
+            self._close_if_complete()
             return
         try:
             if topic not in self.writer.channels:
@@ -240,8 +241,8 @@ class RecorderNode(Node):
         if first:
             last = self.file_stamps.get(topic, (None, None))[0]
             self.file_stamps[topic] = (publish_ns, None if last is None else publish_ns - last)
-        if self.ending is not None and not self.ending['waiting']:
-            self._close()
+        if self.ending is not None:
+            self._close_if_complete()
         else:
             self._maybe_split()
 
@@ -249,11 +250,11 @@ class RecorderNode(Node):
         """While an ended assembly's file waits: whether this stamped message belongs in it."""
         if stamp_ns >= self.ending['end_ns']:
             self.ending['waiting'].discard(topic)          # this stream reached the end
-        if stamp_ns > self.ending['end_ns']:
-            if not self.ending['waiting']:
-                self._close()
-            return False
-        return True
+        return stamp_ns <= self.ending['end_ns']
+
+    def _close_if_complete(self) -> None:
+        if self.ending is not None and not self.ending['waiting']:
+            self._close()
 
     def _check_ending(self) -> None:
         if self.ending is not None and time.monotonic() > self.ending['deadline']:
@@ -264,7 +265,7 @@ class RecorderNode(Node):
 
     def _maybe_split(self) -> None:
         w = self.writer
-        if self.ending is None and self.split.due(w.bytes_written, w.first_ns, w.last_ns):
+        if self.split.due(w.bytes_written, w.first_ns, w.last_ns):
             self.split_index += 1
             self._close()
             self._open(self.base_name, split=True)
