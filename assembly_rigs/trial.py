@@ -72,10 +72,12 @@ def validate(task: str, values: dict) -> tuple:
 
 def run_offline(task: str, seed: int, values: dict = None, *, noise: bool = True,
                 lead_s: float = COMMAND_LEAD_S, trace_every: int = 0,
-                max_time_s: float = None) -> tuple:
+                max_time_s: float = None, observe=None) -> tuple:
     """Run one assembly to its outcome on the closed loop; return (result dict, Trace).
 
-    The same seed gives the same run (task, sensor noise).
+    The same seed gives the same run (task, sensor noise). observe(loop, fixture, core), if
+    given, is called once per step after sensing, before the supervisor's step (diagnostics:
+    bench/maze_layer_forces.py); it must not change the world.
     """
     spec, fixture_spec = load(task)
     fixture_params, params = validate(task, values or {})
@@ -99,6 +101,8 @@ def run_offline(task: str, seed: int, values: dict = None, *, noise: bool = True
         while True:
             core.controller_mode = loop.cycle.mode
             q, qd, f_env = loop.sense()
+            if observe is not None:
+                observe(loop, fixture['fixture'], core)
             stamp = loop.now_ns
             pose = loop.model.forward_kinematics(q)
             # The rig's wall clock is sim time: no stall, no start-up race.

@@ -30,6 +30,24 @@ def test_a_trial_is_a_function_of_task_parameters_and_seed(toy):
     assert first['figures']['press_force_mean_n'] == pytest.approx(18.0, rel=0.3)
 
 
+def test_an_observer_sees_every_step_with_the_fixture_and_changes_nothing(toy):
+    seen = []
+
+    def observe(loop, fixture, core):
+        seen.append((loop.world.time_s, fixture is not None, core.state_name))
+
+    watched, _ = run_offline(toy, 4, {'depth_m': 0.006}, observe=observe)
+    plain, _ = run_offline(toy, 4, {'depth_m': 0.006})
+    for result in (watched, plain):
+        result.pop('wall_time_s')
+    assert watched == plain
+    assert len(seen) == watched['steps'] + 1            # every step, and the last sensing
+    times = [t for t, _, _ in seen]
+    assert times == sorted(times) and len(set(times)) == len(times)
+    assert all(has_fixture for _, has_fixture, _ in seen)
+    assert {'DESCEND', 'PRESS', 'RELEASE'} <= {state for _, _, state in seen}
+
+
 def test_the_trial_configures_the_controller_and_the_rcc(toy):
     result, trace = run_offline(toy, 0, {'controller': 'ifc', 'rcc': 'compliant'},
                                 trace_every=10)
