@@ -54,7 +54,6 @@ class Part:
     inertia_kgm2: tuple
     friction: float = 0.6
     rgba: tuple = (0.85, 0.55, 0.2, 1.0)
-    collision_margin_m: float = None     # None: Bullet's default for the shapes
 
     def __post_init__(self) -> None:
         if not self.shapes:
