@@ -60,12 +60,15 @@ class Part:
             raise PartError(f'part {self.name} has no shapes')
         if not (self.mass_kg > 0 and all(v > 0 for v in self.inertia_kgm2)):
             raise PartError(f'part {self.name} needs a positive mass and inertia')
-        for shape in self.shapes:
-            low = shape.position[2] - (shape.half_extents[2] if isinstance(shape, Box)
-                                       else shape.length / 2)
-            if low < -TOOL_LENGTH_M - 1e-9:
-                raise PartError(f'part {self.name} reaches below the tool point '
-                                f'({low:.4f} m < {-TOOL_LENGTH_M} m)')
+        low = self.bottom_m()
+        if low < -TOOL_LENGTH_M - 1e-9:
+            raise PartError(f'part {self.name} reaches below the tool point '
+                            f'({low:.4f} m < {-TOOL_LENGTH_M} m)')
+
+    def bottom_m(self) -> float:
+        """Lowest z of any shape in the part frame (negative: below the frame)."""
+        return min(shape.position[2] - (shape.half_extents[2] if isinstance(shape, Box)
+                                        else shape.length / 2) for shape in self.shapes)
 
     def radius_m(self) -> float:
         """Largest distance of any shape from the part axis (for the gripper's clearance)."""

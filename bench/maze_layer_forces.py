@@ -26,9 +26,7 @@ KEY_PUSH_N = 3.0
 FRICTION_SHARE = 0.8
 MU = KEYED_PEG.friction * LAYER_FRICTION        # Bullet multiplies the two frictions
 KEY_FROM_AXIS_M = PEG_RADIUS_M + 0.0005
-# The peg's tip below the part frame (its cylinder, the key flush with it).
-TIP_BELOW_FRAME_M = max(s.length / 2 - s.position[2] for s in KEYED_PEG.shapes
-                        if hasattr(s, 'length'))
+TIP_BELOW_FRAME_M = -KEYED_PEG.bottom_m()       # the key is flush with the peg's bottom
 ON_LAYER_M = 0.001               # the tip within this below the layer's top: pressing on it
 SOURCES = ('peg', 'key', 'above', 'below', 'container')
 
