@@ -125,9 +125,7 @@ class AdeptWorld:
         self.tcp_link = self.link_index['tcp']
         self._part_dynamics = pb.getDynamicsInfo(self.robot, self.part_link, physicsClientId=c)
         self._part_friction = part.friction
-        pb.changeDynamics(self.robot, self.part_link, lateralFriction=part.friction,
-                          contactProcessingThreshold=PART_CONTACT_PROCESSING_M,
-                          physicsClientId=c)
+        self._part_contact(self.robot, self.part_link)
         moving_mass = sum(pb.getDynamicsInfo(self.robot, i, physicsClientId=c)[0]
                           for i in self._links_below(self.arm[2]))
         # The counterbalance makes the J3 gravity load the plant's value (thesis: 51 N).
@@ -570,9 +568,7 @@ class AdeptWorld:
         pb.changeVisualShape(self.free_part, -1, rgbaColor=self.part.rgba, physicsClientId=c)
         pb.setCollisionFilterGroupMask(self.free_part, -1, *self.part_collision,
                                        physicsClientId=c)
-        pb.changeDynamics(self.free_part, -1, lateralFriction=self._part_friction,
-                          contactProcessingThreshold=PART_CONTACT_PROCESSING_M,
-                          physicsClientId=c)
+        self._part_contact(self.free_part, -1)
         # The part's top sits between the fingers: it never collides with the gripper.
         pb.setCollisionFilterPair(self.robot, self.free_part, self.link_index['gripper'], -1, 0,
                                   physicsClientId=c)
@@ -625,14 +621,18 @@ class AdeptWorld:
         self.part_collision = (int(group), int(mask))
         if lateral_friction is not None:
             self._part_friction = float(lateral_friction)
-        c = self.client
-        pb.changeDynamics(self.robot, self.part_link, lateralFriction=self._part_friction,
-                          physicsClientId=c)
+        self._part_contact(self.robot, self.part_link)
         body, link = (self.robot, self.part_link) if self.grasped else (self.free_part, -1)
-        pb.setCollisionFilterGroupMask(body, link, *self.part_collision, physicsClientId=c)
+        pb.setCollisionFilterGroupMask(body, link, *self.part_collision,
+                                       physicsClientId=self.client)
         if not self.grasped:
-            pb.changeDynamics(body, -1, lateralFriction=self._part_friction,
-                              physicsClientId=c)
+            self._part_contact(body, -1)
+
+    def _part_contact(self, body: int, link: int) -> None:
+        """Set the part's friction and contact processing threshold, grasped or released."""
+        pb.changeDynamics(body, link, lateralFriction=self._part_friction,
+                          contactProcessingThreshold=PART_CONTACT_PROCESSING_M,
+                          physicsClientId=self.client)
 
     def add_box(self, half_extents_m: tuple, position_m: tuple, *, mass_kg: float = 0.0,
                 lateral_friction: float = 0.5) -> int:
