@@ -4,8 +4,10 @@ One seeded offline trial; every step, the contact forces on one layer's body sum
 touches it (the peg's body, its key, the layer above, the layer below, the container), and
 the layer's hole centre. Per window (--window-s) the mean force of each and how far the
 hole moved; a window's drift is put down to the key when the key pushed sideways by more
-than KEY_PUSH_N, else to the peg's friction when the peg's sideways force was at least
-FRICTION_SHARE of Coulomb's limit on its press, else to the rest. Prints the windows in which
+than KEY_PUSH_N; else, when the peg's sideways force was at least FRICTION_SHARE of
+Coulomb's limit on its press, to the peg's edge if at least EDGE_SHARE of that force came
+from the contact normals (the peg's rim tipped onto, or lodged against, the hole's rim),
+else to the peg's friction; else to the rest. Prints the windows in which
 the hole moved most, a table of drift per cause, then one JSON line. Not part of `make
 bench`: it explains a figure of bench/maze_verdicts.py, it is not one.
 """
@@ -29,6 +31,7 @@ KEY_FROM_AXIS_M = PEG_RADIUS_M + 0.0005
 TIP_BELOW_FRAME_M = -KEYED_PEG.bottom_m()       # the key is flush with the peg's bottom
 ON_LAYER_M = 0.001               # the tip within this below the layer's top: pressing on it
 SOURCES = ('peg', 'key', 'above', 'below', 'container')
+EDGE_SHARE = 0.5          # the peg's normal forces' sideways part over its sideways force
 
 
 class LayerForces:
@@ -65,7 +68,8 @@ class LayerForces:
         if self._open is None or t >= self._open['t0'] + self.window_s - 1e-9:
             self._close(hole)
             self._open = {'t0': t, 'hole0': hole.copy(), 'n': 0, 'state': core.state_name,
-                          'sum': {k: np.zeros(3) for k in SOURCES}}
+                          'sum': {k: np.zeros(3) for k in SOURCES},
+                          'peg_normal': np.zeros(3)}
         w = self._open
         w['n'] += 1
         for cp in pb.getContactPoints(bodyA=body, physicsClientId=c):
@@ -75,9 +79,11 @@ class LayerForces:
                 source = 'key' if radial > KEY_FROM_AXIS_M else 'peg'
             else:
                 source = names.get(other, 'container')
-            force = (np.array(cp[7]) * cp[9] + np.array(cp[10]) * cp[11]
-                     + np.array(cp[12]) * cp[13])          # on the layer (body A)
+            normal = np.array(cp[7]) * cp[9]                # on the layer (body A)
+            force = normal + np.array(cp[10]) * cp[11] + np.array(cp[12]) * cp[13]
             w['sum'][source] += force
+            if source == 'peg':
+                w['peg_normal'] += normal
 
     def _close(self, hole) -> None:
         w = self._open
@@ -86,16 +92,18 @@ class LayerForces:
         mean = {k: v / w['n'] for k, v in w['sum'].items()}
         drift = float(np.hypot(*(hole - w['hole0'])))
         peg_side, peg_press = math.hypot(*mean['peg'][:2]), -mean['peg'][2]
+        edge = math.hypot(*w['peg_normal'][:2]) / w['n']
         if math.hypot(*mean['key'][:2]) > KEY_PUSH_N:
             cause = 'key'
         elif peg_press > 1.0 and peg_side >= FRICTION_SHARE * MU * peg_press:
-            cause = 'peg friction'
+            cause = 'peg edge' if edge >= EDGE_SHARE * peg_side else 'peg friction'
         else:
             cause = 'other'
         below = mean['below']
         self.counted_hole = hole.copy()         # where the counted windows left it
         self.windows.append({'t': round(w['t0'], 3), 'state': w['state'],
                              'drift_mm': drift * 1e3, 'cause': cause, 'mean': mean,
+                             'edge_n': edge,
                              'hole': hole.copy(),
                              'holding': math.hypot(*below[:2]) / max(below[2], 1e-9)})
 
@@ -130,12 +138,13 @@ def main(argv=None) -> int:
     print(f'peg_in_maze seed {args.seed} {args.configuration}: layer {args.layer}, '
           f'{args.until_s:g} s of sim time, outcome {result["outcome"]} '
           f'({result.get("reason", "")})')
-    print(f"{'t s':>8} {'state':<30}{'drift mm':>9}  {'cause':<13}"
-          + ''.join(f'{k + " x,y,z N":>22}' for k in ('peg', 'key', 'below')))
+    print(f"{'t s':>8} {'state':<30}{'drift mm':>9}  {'cause':<13}{'edge N':>7}"
+          + ''.join(f'{k + " x,y,z N":>22}' for k in ('peg', 'key', 'above', 'below')))
     for w in sorted(windows, key=lambda w: -w['drift_mm'])[:args.top]:
         cells = ''.join(f"{'%.1f,%.1f,%.1f' % tuple(w['mean'][k]):>22}"
-                        for k in ('peg', 'key', 'below'))
-        print(f"{w['t']:>8.2f} {w['state']:<30}{w['drift_mm']:>9.2f}  {w['cause']:<13}{cells}")
+                        for k in ('peg', 'key', 'above', 'below'))
+        print(f"{w['t']:>8.2f} {w['state']:<30}{w['drift_mm']:>9.2f}  {w['cause']:<13}"
+              f"{w['edge_n']:>7.1f}{cells}")
     by_cause = {}
     for w in windows:
         by_cause[w['cause']] = by_cause.get(w['cause'], 0.0) + w['drift_mm']
