@@ -45,8 +45,10 @@ class KinematicMaze:
     """A keyed peg over six layers; every hole at `hole` (x, y); clearance 3 mm."""
 
     def __init__(self, configuration: str, *, hole=(0.0, 0.0), clearance=0.003,
-                 tilt: bool = True, false_bearing=None, holes: dict = None) -> None:
+                 tilt: bool = True, false_bearing=None, holes: dict = None,
+                 loose=None) -> None:
         self.layers = parse_configuration(configuration)
+        self.loose = loose                  # (layer, t): it lets the key turn freely until t
         self.holes = holes or {}            # layer -> (x, y): where it differs from `hole`
         self.tilt = tilt                    # False: a sensor without tilt moments
         self.false_bearing = false_bearing  # ((x, y), r): the key seems to bear there
@@ -101,7 +103,9 @@ class KinematicMaze:
 
     def step(self, t: float, command: Command) -> Sense:
         self.xyz[:2] = command.pose[:2]
-        window = self.yaw_window(self.key_layer(), self.yaw)
+        layer = self.key_layer()
+        loose = self.loose is not None and layer == self.loose[0] and t < self.loose[1]
+        window = None if loose else self.yaw_window(layer, self.yaw)
         target = min(max(float(command.pose[3]), YAW_REACH[0]), YAW_REACH[1])  # J4's limit
         self.yaw = target if window is None else min(max(target, window[0]), window[1])
         mz = -K_YAW * (target - self.yaw)
@@ -278,6 +282,44 @@ def test_a_verdict_resting_on_a_probe_is_searched_in_full_first():
     assert 'key blocked over a hole' in events
     assert result['outcome'] == 'assembled', result
     assert result['reason'] == '' and result['figures']['turns'] == 0
+
+
+def test_a_ds_reading_the_key_contradicts_is_corrected_to_ss_and_given_up():
+    # Layer 2 (SS+) read as DS (stops 5 deg apart against a 3 deg threshold: seed 5041 read
+    # 30.6 deg against 30). Layer 3 (SS-) refuses +x: back up to layer 1, turn; layer 2 then
+    # refuses -x after taking +x, which a DS layer never does: it is SS, and no solution.
+    # Before the correction the backtrack, turn and way down repeated until the timeout.
+    configuration = 'C,SS+,SS-,C,DS,C'
+    assert not oracle(configuration)['solvable']
+    run, _ = run_maze(configuration, seconds=300.0, ss_max_width_rad=math.radians(3.0))
+    result = run.result()
+    figures = result['figures']
+    assert result['outcome'] == 'no_solution', result
+    assert [(i['layer'], i['type']) for i in figures['identifications']] == [(2, 'DS')]
+    assert figures['corrections'] == [{'layer': 2, 'from': 'DS', 'to': 'SS'}]
+    assert figures['layers_identified'] == {'2': 'SS'}
+    assert figures['backtracks'] == 1 and figures['turns'] == 1
+    assert 'refused the key pointing -x after taking it +x' in result['reason']
+
+
+def test_a_layer_read_as_c_whose_stop_blocks_the_turn_is_identified_again():
+    # Layer 2 (SS+) lets the key turn freely while it is first identified (a stop unfelt:
+    # seed 5037 read its SS as C), then stops it: the turn there is blocked after every
+    # shift, the layer is identified again (SS) and that verdict decides: no solution.
+    configuration = 'C,SS+,DS,SS-,C,C'
+    assert not oracle(configuration)['solvable']
+    free, records = run_maze(configuration, peg_options=dict(loose=(2, math.inf)))
+    assert free.result()['outcome'] == 'assembled'      # the turn in "C" went through
+    misread = [r.time for r in records if r.event == 'no stop: C'][0]
+    run, records = run_maze(configuration, peg_options=dict(loose=(2, misread + 1e-3)))
+    result = run.result()
+    assert result['outcome'] == 'no_solution', result
+    found = [(i['layer'], i['type']) for i in result['figures']['identifications']]
+    assert found == [(3, 'DS'), (2, 'C'), (2, 'SS')]
+    assert result['figures']['layers_identified'] == {'2': 'SS', '3': 'DS'}
+    events = [r.event for r in records]
+    assert events.count('turn blocked') == MazeParams().turn_shifts + 1
+    assert result['figures']['turns'] == 0
 
 
 def test_the_automaton_is_built_from_the_layout_never_the_configuration():

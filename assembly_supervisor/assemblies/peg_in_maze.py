@@ -25,6 +25,10 @@ identified. States:
   key turned clockwise until the z moment stays above a threshold (no stop within
   identify_range_rad -> C), then counter-clockwise to the other stop; the angle between the
   stops -> SS (narrow) or DS (wide); then back to the key's direction.
+- Beyond the thesis, two identifications the run contradicts are mended. A layer read DS
+  that refuses the key one way after taking it the other is SS (corrected, in the figures'
+  `corrections`): its backtracks would repeat without end. A layer read C in which a turn
+  stays blocked after every shift is identified once more, and that verdict decides.
 """
 
 from dataclasses import dataclass, fields
@@ -241,7 +245,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         ctx.memory.update(depth=0, key_yaw=0.0, search=None, types={}, tried={}, landed={},
                           identifications=[], turns=0, backtracks=0, false_events=0,
                           plan=None, identifying=None, reason='', bearing_at={}, probes=0,
-                          probed={}, full={})
+                          probed={}, full={}, entered={}, corrections=[],
+                          reidentified=[])
 
     def key_bearing(ctx):
         """Tell whether the key alone bore the press for bearing_time_s (beyond the thesis).
@@ -290,6 +295,10 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
     def on_contact(ctx):
         depth = depth_of(ctx.z)
         if depth > ctx.memory['depth']:
+            for layer in range(ctx.memory['depth'] + 1, depth + 1):   # the key went through
+                signs = ctx.memory['entered'].setdefault(layer, [])
+                if key_sign(ctx) not in signs:
+                    signs.append(key_sign(ctx))
             ctx.memory['depth'] = depth
             ctx.memory['search'] = None           # a new layer: a fresh search ...
             ctx.memory['landed'][depth] = tuple(ctx.sense.pose[:2])   # ... around here
@@ -341,6 +350,36 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             return 'SEARCH'
         return target
 
+    def direction(sign):
+        return '+x' if sign > 0 else '-x'
+
+    def refused_by_ds(ctx, depth, sign):
+        """Return NO_SOLUTION, or None: a DS identification the search contradicts.
+
+        Beyond the thesis. Layer depth + 1 refused the key pointing `sign` (the search at
+        depth exhausted) after taking it the other way: a DS layer takes it both ways, so
+        the layer is SS and its identification was false (a 30.6 deg SS read as DS, then the
+        backtrack through it, the turn above and the way back down went on without end).
+        Corrected to SS; where the key the other way was refused below it, no solution.
+        """
+        below = depth + 1
+        entered = ctx.memory['entered'].get(below, [])
+        corrected = any(c['layer'] == below for c in ctx.memory['corrections'])
+        if not (corrected or ctx.memory['types'].get(below) == 'DS') or \
+                -sign not in entered or sign in entered:
+            return None
+        if not corrected:
+            ctx.memory['types'][below] = 'SS'
+            ctx.memory['corrections'].append({'layer': below, 'from': 'DS', 'to': 'SS'})
+        if -sign not in ctx.memory['tried'].get(str(below), ()):
+            return None                           # that way below it is not searched yet
+        ctx.memory['reason'] = (
+            f'no solution: layer {below + 1} does not take the key pointing '
+            f'{direction(-sign)}, and layer {below} holds it that way (SS: identified DS, '
+            f'but it refused the key pointing {direction(sign)} after taking it '
+            f'{direction(-sign)})')
+        return 'NO_SOLUTION'
+
     def tree(ctx):
         depth = ctx.memory['depth']
         sign = key_sign(ctx)
@@ -350,6 +389,9 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         if depth == 0:
             ctx.memory['reason'] = 'no hole found on layer 1'
             return 'FAILED'
+        verdict = refused_by_ds(ctx, depth, sign)
+        if verdict is not None:
+            return verdict
         here = layer_type(ctx, depth)
         if here is None:
             ctx.memory['identifying'] = depth
@@ -387,6 +429,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         layer = ctx.memory['identifying']
         ctx.memory['identifying'] = None
         kind = ctx.memory['types'][layer]
+        if ctx.memory.pop('reidentifying', False):
+            return after_reidentified(ctx, layer, kind)
         if layer == ctx.memory['depth']:
             return decide(ctx)
         # The layer above the DS one: the peg is level with it now.
@@ -418,14 +462,38 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         ctx.memory['turn_blocks'] = ctx.memory.get('turn_blocks', 0) + 1
 
     def after_blocked_turn(ctx):
-        # In a C layer the key (34.5 mm) clears the 37 mm rim only with the peg near the
-        # hole's centre: shifted away from where it hit, the turn goes on (beyond the thesis).
-        if ctx.memory['turn_blocks'] > p.turn_shifts:
-            ctx.memory['reason'] = (f'the key would not turn around in layer '
-                                    f"{ctx.memory['depth']} (identified C) after "
-                                    f'{p.turn_shifts} shifts')
+        """Shift and turn on; after turn_shifts shifts, identify the layer once more.
+
+        In a C layer the key (34.5 mm) clears the 37 mm rim only with the peg near the
+        hole's centre: shifted away from where it hit, the turn goes on (beyond the thesis).
+        A layer that still stops the key may not be C: an SS whose stop went unfelt read as
+        C once (seed 5037); it is identified again, and that verdict decides.
+        """
+        if ctx.memory['turn_blocks'] <= p.turn_shifts:
+            return 'SHIFT'
+        depth = ctx.memory['depth']
+        if depth not in KNOWN_C and depth not in ctx.memory['reidentified']:
+            ctx.memory['reidentified'].append(depth)
+            ctx.memory['turn_blocks'] = 0
+            ctx.memory['identifying'] = depth
+            ctx.memory['reidentifying'] = True
+            return 'IDENTIFY'
+        ctx.memory['reason'] = (f'the key would not turn around in layer {depth} '
+                                f'(identified {layer_type(ctx, depth)}) after '
+                                f'{p.turn_shifts} shifts')
+        return 'FAILED'
+
+    def after_reidentified(ctx, layer, kind):
+        """Decide from a layer identified again after a blocked turn in it."""
+        plan = ctx.memory['plan']
+        if kind == 'C':
+            ctx.memory['reason'] = (f'the key would not turn around in layer {layer} '
+                                    f'(identified C twice) after {p.turn_shifts} shifts')
             return 'FAILED'
-        return 'SHIFT'
+        ctx.memory['plan'] = None
+        if plan == 'turn_and_return':              # backtracking from the layer below
+            return confirmed(ctx, decide_above(ctx, layer, kind), layer + 1)
+        return decide(ctx)
 
     def after_turn(ctx):
         plan, ctx.memory['plan'] = ctx.memory['plan'], None
@@ -493,7 +561,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         State('TURN', turn, timeout_s=p.move_timeout_s, transitions=[
             on_status('arrived', ('SEARCH', 'MOVE'), event='turned around', action=on_turned,
                       choose=after_turn, values=values),
-            on_status('blocked', ('SHIFT', 'FAILED'), event='turn blocked',
+            on_status('blocked', ('SHIFT', 'IDENTIFY', 'FAILED'), event='turn blocked',
                       action=turn_blocked, choose=after_blocked_turn, values=values)]),
         State('SHIFT', shift, timeout_s=p.move_timeout_s, transitions=[
             on_status('arrived', ('TURN',), event='shifted away from the rim',
@@ -520,6 +588,7 @@ def maze_figures(automaton: Automaton) -> dict:
             'depth_reached': memory.get('depth'),
             'false_events_recovered': int(memory.get('false_events', 0)),
             'probes': int(memory.get('probes', 0)),
+            'corrections': list(memory.get('corrections', [])),
             'search_time_s': round(automaton.time_in.get('SEARCH', 0.0), 3),
             'identify_time_s': round(automaton.time_in.get('IDENTIFY', 0.0), 3)}
 
