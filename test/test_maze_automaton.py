@@ -46,8 +46,9 @@ class KinematicMaze:
 
     def __init__(self, configuration: str, *, hole=(0.0, 0.0), clearance=0.003,
                  tilt: bool = True, false_bearing=None, holes: dict = None,
-                 loose=None) -> None:
+                 loose=None, ss_half=SS_HALF, ds_half=DS_HALF) -> None:
         self.layers = parse_configuration(configuration)
+        self.ss_half, self.ds_half = ss_half, ds_half   # the key's play either side
         self.loose = loose                  # (layer, t): it lets the key turn freely until t
         self.holes = holes or {}            # layer -> (x, y): where it differs from `hole`
         self.tilt = tilt                    # False: a sensor without tilt moments
@@ -71,7 +72,7 @@ class KinematicMaze:
         if layer == 0 or self.layers[layer - 1].kind == 'C':
             return None
         kind = self.layers[layer - 1]
-        half = SS_HALF if kind.kind == 'SS' else DS_HALF
+        half = self.ss_half if kind.kind == 'SS' else self.ds_half
         centre = 0.0 if math.cos(yaw) > 0 else math.pi
         if kind.kind == 'SS':
             centre = 0.0 if kind.direction > 0 else math.pi
@@ -83,8 +84,8 @@ class KinematicMaze:
         if kind.kind == 'C':
             return True
         if kind.kind == 'SS':
-            return abs(angle_off(yaw, 0.0 if kind.direction > 0 else math.pi)) < SS_HALF
-        return min(abs(angle_off(yaw, 0.0)), abs(angle_off(yaw, math.pi))) < DS_HALF
+            return abs(angle_off(yaw, 0.0 if kind.direction > 0 else math.pi)) < self.ss_half
+        return min(abs(angle_off(yaw, 0.0)), abs(angle_off(yaw, math.pi))) < self.ds_half
 
     def support(self) -> tuple:
         """(height the peg rests at, whether only its key bears there)."""
@@ -205,6 +206,26 @@ def test_identification_tells_each_layer_type_by_its_stops(configuration, outcom
         assert (width is None) == (want is None)
         if want is not None:
             assert width == pytest.approx(want, abs=2.0)
+
+
+@pytest.mark.parametrize('configuration, outcome, expected', [
+    ('C,C,SS+,SS-,DS,C', 'no_solution', [(3, 'SS', 35.0)]),
+    ('C,SS-,C,DS,SS+,C', 'assembled', [(4, 'DS', 77.0), (3, 'C', None)]),
+])
+def test_the_default_threshold_tells_the_widest_ss_from_the_narrowest_ds_read(
+        configuration, outcome, expected):
+    # In the simulation the stops read about 14 deg wider than the slots: SS 16-35 deg, DS
+    # 77-94 deg over 60 identifications. The kinematic layers here have exactly the widest
+    # SS and the narrowest DS reading (30 deg, the old threshold, read the SS one as DS).
+    options = dict(ss_half=math.radians(17.5), ds_half=math.radians(38.5))
+    run, _ = run_maze(configuration, peg_options=options)
+    result = run.result()
+    assert result['outcome'] == outcome, result
+    found = [(i['layer'], i['type'], i['width_deg']) for i in
+             result['figures']['identifications']]
+    assert [f[:2] for f in found] == [e[:2] for e in expected]
+    assert found[0][2] == pytest.approx(expected[0][2], abs=2.0)
+    assert result['figures']['corrections'] == []
 
 
 def test_a_layer_is_identified_within_the_tools_reach_with_the_key_along_minus_x():

@@ -81,7 +81,9 @@ class MazeParams(AssemblyParams):
     stop_moment_nm: float = param(0.35, 'layer identification: a stop is the z moment above '
                                   'this ...')
     stop_time_s: float = param(0.05, '... for this long (a brush of the rim is shorter)')
-    ss_max_width_rad: float = param(math.radians(30.0), 'stops closer than this: SS, else DS')
+    ss_max_width_rad: float = param(math.radians(50.0), 'stops closer than this: SS, else DS '
+                                    '(the stops read about 14 deg wider than the slots: SS '
+                                    '5 -> 16-35 deg, DS 65 -> 77-94 deg; 50 is between)')
     identify_lift_m: float = param(0.0015, 'the tip this far above the layer below while '
                                    'turning (the key stays inside its layer)')
     identify_shift_m: float = param(0.002, 'before identifying, the peg shifted this far '
