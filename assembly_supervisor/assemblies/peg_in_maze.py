@@ -100,7 +100,8 @@ class MazeParams(AssemblyParams):
                                    'key (m; the key spans 25.5-34.5 mm) ...')
     bearing_width_m: float = param(0.0045, '... within this of its axis (m; a key on the '
                                    'ledge beside an SS slot bears 5-6 mm off it) ...')
-    bearing_time_s: float = param(0.1, '... for this long (s)')
+    bearing_time_s: float = param(0.05, '... for this long (s; crossing the hole at the '
+                                  'spiral speed, the key bore alone 30-60 ms at a time)')
     probe_radius_m: float = param(0.006, 'the probe: a spiral this wide around where the key '
                                   'bore; no hole in it -> the key is blocked over the hole')
     probe_pitch_m: float = param(0.0015, "the probe spiral's pitch (m)")
