@@ -19,7 +19,7 @@ from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.messages import parse_joint_state, parse_wrench
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S, wall_timer)
-from adept_common.ros.qos import LOCKSTEP_QOS
+from adept_common.ros.qos import LOCKSTEP_PUB_QOS, LOCKSTEP_QOS
 from adept_common.stamp_sync import StampSync
 from adept_sim.ft_processing import (FtConfig, FtConfigError, FtProcessor, rotation_z,
                                      wrench_to_base)
@@ -60,7 +60,7 @@ class FtSensorNode(Node):
         self.sensor_yaw_offset = self.model.flange_frame_yaw_offset(
             self.get_parameter('sensor_frame').value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.pub = self.create_publisher(WrenchStamped, '/ft_sensor/wrench', LOCKSTEP_QOS)
+        self.pub = self.create_publisher(WrenchStamped, '/ft_sensor/wrench', LOCKSTEP_PUB_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.sync = StampSync(('raw', 'joints'), self._on_step, repeat=self._republish)
         self._last_out = None

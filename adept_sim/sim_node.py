@@ -39,7 +39,7 @@ from adept_common.ros.messages import arm_values, joint_order, stamp_to_ns
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S)
 from adept_common.ros.params import declare_param_set, param_set_values
-from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
+from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_PUB_QOS, LOCKSTEP_QOS
 from adept_common.timebase import seconds_to_ns, split_ns
 from adept_sim.fixtures import FixtureError
 from adept_sim.gate import CLOCK_MODES, CommandGate, LOCKSTEP
@@ -129,9 +129,9 @@ class SimNode(Node):
         self.dt_ns = seconds_to_ns(self.get_parameter('dt_s').value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self.clock_pub = self.create_publisher(Clock, '/clock', LOCKSTEP_QOS)
-        self.joint_pub = self.create_publisher(JointState, '/joint_states', LOCKSTEP_QOS)
-        self.raw_pub = self.create_publisher(WrenchStamped, '/ft_sensor/raw', LOCKSTEP_QOS)
+        self.clock_pub = self.create_publisher(Clock, '/clock', LOCKSTEP_PUB_QOS)
+        self.joint_pub = self.create_publisher(JointState, '/joint_states', LOCKSTEP_PUB_QOS)
+        self.raw_pub = self.create_publisher(WrenchStamped, '/ft_sensor/raw', LOCKSTEP_PUB_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Whether the gripper holds the part (latched; on every change): the supervisor ends
         # an assembly whose part someone else released.

@@ -6,6 +6,13 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
+# Their publishers keep a second of history at 1 kHz: with KEEP_LAST a reliable writer drops
+# the samples its history cannot hold, so a reader that stalls (the recorder: 196 joint
+# states lost in one 0.2 s stall, a graph test on a fresh clone) would lose them; the reader
+# catches up instead. Depth is not matched between writer and reader (readers keep 10).
+LOCKSTEP_PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                              reliability=ReliabilityPolicy.RELIABLE,
+                              durability=DurabilityPolicy.VOLATILE)
 # Latched state and descriptions (/scene/task, /assembly/state, /nac/mode): the last one
 # reaches late subscribers.
 LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
