@@ -409,7 +409,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         if here == 'SS':
             ctx.memory['reason'] = (
                 f'no solution: layer {depth + 1} does not take the key pointing '
-                f"{'+x' if sign > 0 else '-x'}, and layer {depth} (SS) holds it that way")
+                f'{direction(sign)}, and layer {depth} (SS) holds it that way')
             return 'NO_SOLUTION'
         if len(tried) == 2:
             ctx.memory['reason'] = (f'no hole found on layer {depth + 1} with the key '
@@ -449,7 +449,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         if kind == 'SS':
             ctx.memory['reason'] = (
                 f'no solution: layer {layer + 2} does not take the key pointing '
-                f"{'+x' if sign > 0 else '-x'}; layer {layer + 1} (DS) cannot turn it around "
+                f'{direction(sign)}; layer {layer + 1} (DS) cannot turn it around '
                 f'and layer {layer} (SS) holds it that way')
             return 'NO_SOLUTION'
         ctx.memory['reason'] = f'layers {layer} and {layer + 1} both identified as DS'
