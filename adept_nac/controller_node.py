@@ -21,11 +21,12 @@ from adept_common.frames import BASE_FRAME, TOOL_FRAME, UNTARED_FRAME
 from adept_common.resources import resolve
 from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
+from adept_common.ros.intra_process import lockstep_publisher, lockstep_subscription
 from adept_common.ros.messages import (all_finite, arm_values, decode_wrench,
                                        parse_joint_state, stamp_to_ns, yaw_of)
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S, wall_timer)
-from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_PUB_QOS, LOCKSTEP_QOS
+from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_PUB_QOS
 from adept_common.stamp_sync import StampSync
 from adept_nac.admittance import AdmittanceGains, DEFAULT_ADMITTANCE, ForceOverride
 from adept_nac.control import (ControlConfigError, DEFAULT_PD, IdentifiedParams, PdGains,
@@ -43,7 +44,7 @@ RAW_PARAMETERS = {'raw_servo': 'servo', 'raw_effort': 'effort', 'raw_coulomb_ff'
 class ControllerNode(Node):
     """Parameters and messages in, one ControllerCycle per step, commands out."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, *, intra_process=None, **kwargs) -> None:
         super().__init__('nac_controller', **kwargs)
         p = self.declare_parameter
         p('mode', 'nac', describe(f"control law, one of {', '.join(MODES)}"))
@@ -84,7 +85,7 @@ class ControllerNode(Node):
             if reason and mode == 'pd':
                 raise ValueError(f'initial_target: {reason}')
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.cmd_pub = self.create_publisher(JointState, '/joint_commands', LOCKSTEP_PUB_QOS)
+        self.cmd_pub = lockstep_publisher(self, JointState, '/joint_commands', intra_process)
         self.state_pub = self.create_publisher(JointState, '/nac/state', LOCKSTEP_PUB_QOS)
         self.virtual_pub = self.create_publisher(WrenchStamped, '/nac/virtual_wrench',
                                                  LOCKSTEP_PUB_QOS)
@@ -102,10 +103,9 @@ class ControllerNode(Node):
         self.command_layout = joint_state_layout(JOINT_NAMES, position=0, velocity=0, effort=4)
         self.state_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=0, effort=0)
         self.virtual_layout = wrench_stamped_layout(BASE_FRAME)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS,
-                                 raw=True)
-        self.create_subscription(WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
-                                 LOCKSTEP_QOS, raw=True)
+        lockstep_subscription(self, JointState, '/joint_states', self._on_joints, intra_process)
+        lockstep_subscription(self, WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
+                              intra_process)
         self.create_subscription(PoseStamped, '/nac/attractor', self._on_attractor, 10)
         self.create_subscription(TwistStamped, '/nac/attractor_velocity',
                                  self._on_attractor_velocity, 10)

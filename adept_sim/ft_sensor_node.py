@@ -16,10 +16,10 @@ from adept_common.frames import BASE_FRAME, SENSOR_FRAME, UNTARED_FRAME
 from adept_common.resources import resolve
 from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
+from adept_common.ros.intra_process import lockstep_publisher, lockstep_subscription
 from adept_common.ros.messages import parse_joint_state, parse_wrench
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S, wall_timer)
-from adept_common.ros.qos import LOCKSTEP_PUB_QOS, LOCKSTEP_QOS
 from adept_common.stamp_sync import StampSync
 from adept_sim.ft_processing import (FtConfig, FtConfigError, FtProcessor, rotation_z,
                                      wrench_to_base)
@@ -30,7 +30,7 @@ IDENTITY6 = np.eye(6).ravel().tolist()
 class FtSensorNode(Node):
     """Decoupling, bias/tare, noise, saturation, filter and base-frame transform."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, *, intra_process=None, **kwargs) -> None:
         super().__init__('ft_sensor', **kwargs)
         p = self.declare_parameter
         p('decoupling_matrix', IDENTITY6, describe('6x6 vendor decoupling matrix, row-major'))
@@ -60,7 +60,7 @@ class FtSensorNode(Node):
         self.sensor_yaw_offset = self.model.flange_frame_yaw_offset(
             self.get_parameter('sensor_frame').value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.pub = self.create_publisher(WrenchStamped, '/ft_sensor/wrench', LOCKSTEP_PUB_QOS)
+        self.pub = lockstep_publisher(self, WrenchStamped, '/ft_sensor/wrench', intra_process)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.sync = StampSync(('raw', 'joints'), self._on_step, repeat=self._republish)
         self._last_out = None
@@ -71,10 +71,9 @@ class FtSensorNode(Node):
         self.out_layout = wrench_stamped_layout(BASE_FRAME)
         # Before the start-up tare the output is zero and says so in its frame id.
         self.untared_layout = wrench_stamped_layout(UNTARED_FRAME)
-        self.create_subscription(WrenchStamped, '/ft_sensor/raw', self._on_raw, LOCKSTEP_QOS,
-                                 raw=True)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS,
-                                 raw=True)
+        lockstep_subscription(self, WrenchStamped, '/ft_sensor/raw', self._on_raw,
+                              intra_process)
+        lockstep_subscription(self, JointState, '/joint_states', self._on_joints, intra_process)
         self.create_service(Trigger, '/ft_sensor/tare', self._on_tare)
         wall_timer(self, 1.0, self._publish_diagnostics)
         self.rejected = 0

@@ -35,11 +35,12 @@ from adept_common.params import ParamError
 from adept_common.resources import resolve
 from adept_common.robot import HOME_Q, JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
+from adept_common.ros.intra_process import lockstep_publisher, lockstep_subscription
 from adept_common.ros.messages import arm_values, joint_order, stamp_to_ns
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S)
 from adept_common.ros.params import declare_param_set, param_set_values
-from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_PUB_QOS, LOCKSTEP_QOS
+from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_PUB_QOS
 from adept_common.timebase import seconds_to_ns, split_ns
 from adept_sim.fixtures import FixtureError
 from adept_sim.gate import CLOCK_MODES, CommandGate, LOCKSTEP
@@ -55,7 +56,7 @@ SEED_LIMIT = 2**31 - 1
 class SimNode(Node):
     """The simulated robot: world, clock, command intake, services, diagnostics."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, *, intra_process=None, **kwargs) -> None:
         super().__init__('adept_sim', **kwargs)
         p = self.declare_parameter
         p('clock_mode', LOCKSTEP, describe("'lockstep' (deterministic) or 'realtime'"))
@@ -130,8 +131,11 @@ class SimNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self.clock_pub = self.create_publisher(Clock, '/clock', LOCKSTEP_PUB_QOS)
-        self.joint_pub = self.create_publisher(JointState, '/joint_states', LOCKSTEP_PUB_QOS)
-        self.raw_pub = self.create_publisher(WrenchStamped, '/ft_sensor/raw', LOCKSTEP_PUB_QOS)
+        # With an intra-process bus (bringup --single-process) the lockstep topics between
+        # this process's nodes skip the middleware (adept_common.ros.intra_process).
+        bus = intra_process
+        self.joint_pub = lockstep_publisher(self, JointState, '/joint_states', bus)
+        self.raw_pub = lockstep_publisher(self, WrenchStamped, '/ft_sensor/raw', bus)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Whether the gripper holds the part (latched; on every change): the supervisor ends
         # an assembly whose part someone else released.
@@ -142,8 +146,7 @@ class SimNode(Node):
         self.breakaway_pub = self.create_publisher(String, '/adept_sim/breakaway', LATCHED_QOS)
         self._breakaway_reported = None
         self._publish_breakaway()
-        self.create_subscription(JointState, '/joint_commands', self._on_command, LOCKSTEP_QOS,
-                                 raw=True)
+        lockstep_subscription(self, JointState, '/joint_commands', self._on_command, bus)
         self.create_service(Trigger, '/adept_sim/reset', self._on_reset)
         self.create_service(SetBool, '/adept_sim/gripper', self._on_gripper)
         self.create_service(SetBool, '/adept_sim/rcc_lock', self._on_rcc_lock)

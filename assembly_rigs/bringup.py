@@ -39,6 +39,9 @@ def parse_args(argv=None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(prog='bringup', description=__doc__.splitlines()[0])
     parser.add_argument('--single-process', action='store_true',
                         help='compose every node in this process (one EventsExecutor)')
+    parser.add_argument('--no-intra-process', action='store_true',
+                        help='with --single-process: the lockstep topics go through the '
+                        'middleware too (by default they are handed over in the process)')
     parser.add_argument('--params-file', action='append', default=[], metavar='FILE',
                         help='ROS parameter file given to every node (repeatable)')
     parser.add_argument('--record', action='store_true',
@@ -135,12 +138,17 @@ def run_processes(files: list, nodes=NODES) -> int:
     return code if clean else 1
 
 
-def run_single_process(files: list, record: bool = False) -> int:
-    """Every node in this process, one EventsExecutor, the simulator's clock loop."""
+def run_single_process(files: list, record: bool = False, intra_process: bool = True) -> int:
+    """Every node in this process, one EventsExecutor, the simulator's clock loop.
+
+    intra_process: the lockstep topics between the nodes ride an IntraProcessBus (to the
+    middleware only for outside readers: the recorder, ros2 topic echo).
+    """
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.parameter import Parameter
 
+    from adept_common.ros.intra_process import IntraProcessBus
     from adept_common.ros.node import (guard_clock, init_quietly, startup_error,
                                        STARTUP_ERRORS)
 
@@ -156,16 +164,22 @@ def run_single_process(files: list, record: bool = False) -> int:
         from assembly_supervisor.supervisor_node import SupervisorNode
         sim_time = [Parameter('use_sim_time', Parameter.Type.BOOL, True)]
         factories = [SimNode, FtSensorNode, ControllerNode, SupervisorNode]
+        lockstep_nodes = tuple(factories)         # the recorder reads through the middleware
+        bus = IntraProcessBus() if intra_process else None
         if record:
             from assembly_records.recorder_node import RecorderNode
             factories.append(RecorderNode)
         for factory in factories:
+            kwargs = {} if factory is SimNode else {'parameter_overrides': sim_time}
+            if bus is not None and factory in lockstep_nodes:
+                kwargs['intra_process'] = bus
             try:
-                nodes.append(factory() if factory is SimNode
-                             else factory(parameter_overrides=sim_time))
+                nodes.append(factory(**kwargs))
             except STARTUP_ERRORS as error:
                 startup_error(factory.__name__, error)
         executor = EventsExecutor()
+        if bus is not None:
+            bus.attach(executor)
         for node in nodes:
             guard_clock(node)
             executor.add_node(node)
@@ -182,7 +196,8 @@ def main(argv=None) -> None:
     args = parse_args(argv)
     files = params_files(args)
     if args.single_process:
-        code = run_single_process(files, record=args.record)
+        code = run_single_process(files, record=args.record,
+                                  intra_process=not args.no_intra_process)
     else:
         code = run_processes(files, NODES + ((RECORDER,) if args.record else ()))
     sys.exit(code)

@@ -33,11 +33,12 @@ from adept_common.params import ParamError
 from adept_common.resources import resolve
 from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
+from adept_common.ros.intra_process import lockstep_subscription
 from adept_common.ros.messages import decode_wrench, parse_joint_state, set_header, set_yaw
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_REASON_ENV, wall_timer)
 from adept_common.ros.params import declare_param_set, param_set_values
-from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
+from adept_common.ros.qos import LATCHED_QOS
 from adept_common.stamp_sync import StampSync
 from adept_common.timebase import seconds_to_ns
 from assembly_supervisor.runner import CONTROLLER_SILENT_S, SupervisorCore
@@ -50,7 +51,7 @@ FINAL_RESULT_ACK_S = 4.0             # above Fast DDS' 3 s heartbeat period
 class SupervisorNode(Node):
     """Runs one registered assembly at a time on request."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, *, intra_process=None, **kwargs) -> None:
         super().__init__('assembly_supervisor', **kwargs)
         p = self.declare_parameter
         p('command_lead_s', 0.005, describe('commands take effect this far ahead of the step '
@@ -83,10 +84,9 @@ class SupervisorNode(Node):
         self.joint_layout = joint_state_layout(JOINT_NAMES, position=4, velocity=4, effort=4)
         self.wrench_layouts = {BASE_FRAME: wrench_stamped_layout(BASE_FRAME)}
         self.sync = StampSync(('joints', 'wrench'), self._on_step)
-        self.create_subscription(JointState, '/joint_states', self._on_joints, LOCKSTEP_QOS,
-                                 raw=True)
-        self.create_subscription(WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
-                                 LOCKSTEP_QOS, raw=True)
+        lockstep_subscription(self, JointState, '/joint_states', self._on_joints, intra_process)
+        lockstep_subscription(self, WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
+                              intra_process)
         self.create_subscription(String, '/scene/task', self._on_task, LATCHED_QOS)
         self.create_subscription(String, '/nac/mode', self._on_mode, LATCHED_QOS)
         self.controller_heartbeat = None

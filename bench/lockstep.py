@@ -1,8 +1,9 @@
 """Free-space lockstep benchmark (joint control): steps/s and real-time factor of the graph.
 
 Measures (1) pure physics + control in one Python loop (no ROS), (2) the graph as separate
-processes, (3) the graph with --single-process; the messaging overhead per step is the graph
-time per step minus the pure time per step. Prints a table, then one JSON line.
+processes, (3) the graph with --single-process (lockstep topics on the intra-process bus),
+(4) the same with --no-intra-process (on the middleware); the messaging overhead per step is
+the graph time per step minus the pure time per step. Prints a table, then one JSON line.
 """
 
 import argparse
@@ -53,16 +54,20 @@ def main(argv=None) -> None:
     separate = lockstep_rate(pd) if args.only != 'single' else float('nan')
     single = lockstep_rate(pd + ['--single-process']) if args.only != 'separate' \
         else float('nan')
+    # The same single process with the lockstep topics on the middleware (before the bus).
+    single_dds = lockstep_rate(pd + ['--single-process', '--no-intra-process']) \
+        if args.only != 'separate' else float('nan')
     rows = [('pure physics + control (no ROS)', pure, None),
             ('graph, separate processes', separate, 1500.0),
-            ('graph, --single-process', single, 4000.0)]
+            ('graph, --single-process', single, 4000.0),
+            ('  the same, --no-intra-process', single_dds, None)]
     print(f"{'configuration':<36}{'steps/s':>10}{'RTF':>8}{'target':>9}")
     rows = [row for row in rows if not math.isnan(row[1])]
     for name, rate, target in rows:
         print(f'{name:<36}{rate:>10.0f}{rate / 1000:>8.2f}'
               f"{'' if target is None else f'{target:>9.0f}'}")
     figures = {'pure_steps_per_s': round(pure)}
-    for name, rate in (('separate', separate), ('single', single)):
+    for name, rate in (('separate', separate), ('single', single), ('single_dds', single_dds)):
         if math.isnan(rate):
             continue
         overhead_ms = (1 / rate - 1 / pure) * 1e3

@@ -43,7 +43,7 @@ def test_the_robot_reaches_three_cartesian_targets():
         assert row['position_error_mm'] < 1.0 and row['yaw_error_deg'] < 0.5
 
 
-def record_run(tmp_path, seed):
+def record_run(tmp_path, seed, args=()):
     params = tmp_path / f'seed{seed}.yaml'
     params.write_text(f"""/**:
   ros__parameters:
@@ -58,7 +58,7 @@ nac_controller:
     max_joint_velocity: [0.1, 0.1, 0.01, 0.1]
 """)
     domain = isolated_domain_id()
-    with GraphProcess(domain_id=domain, args=['--params-file', str(params)]):
+    with GraphProcess(domain_id=domain, args=['--params-file', str(params), *args]):
         client = make_client(domain)      # one rclpy context per domain: closed below
         client.record = True
         try:
@@ -73,8 +73,12 @@ nac_controller:
 
 
 def test_the_same_seed_gives_identical_joint_trajectories(tmp_path):
+    # Separate processes, then one process whose lockstep topics ride the intra-process bus:
+    # the bus changes the transport, not the run, and this outside reader gets every step.
     first = record_run(tmp_path, seed=5)
-    second = record_run(tmp_path, seed=5)
+    second = record_run(tmp_path, seed=5, args=['--single-process'])
+    stamps = sorted(second)
+    assert np.all(np.diff(stamps) == 1_000_000), 'the outside reader missed joint states'
     # The client joins whenever discovery completes: compare every step both runs recorded.
     common = sorted(s for s in set(first) & set(second) if 1.0e9 <= s <= END_NS)
     assert len(common) > 1000

@@ -1,0 +1,125 @@
+"""Intra-process delivery of the lockstep topics when the graph's nodes share one process.
+
+`bringup --single-process` runs every node in one process on one EventsExecutor. Through the
+middleware, each lockstep message there is still written to a DDS writer and read back, and
+each reading is an executor event: 4 messages and 7 readings per 1 ms step
+(/joint_states to ft_sensor, nac_controller and assembly_supervisor; /ft_sensor/raw to
+ft_sensor; /ft_sensor/wrench to nac_controller and assembly_supervisor; /joint_commands to
+adept_sim). Like rclcpp's intra-process communication, an IntraProcessBus hands the
+publisher's CDR bytes straight to the subscribers' callbacks in this process, and writes to
+the middleware only while a subscriber outside the bus is matched (a recorder, `ros2 topic
+echo`, a test's client), so every outside reader still gets every message.
+
+Delivery is deferred, never nested inside publish(): a task on the executor drains, per
+executor event, the messages queued before the drain began (one generation: the state a
+step published, then the wrench it produced, then the command), in publication order, so
+the executor serves services, parameters, timers, /clock and the supervisor's commands in
+between and the lockstep chain cannot recurse. A task, not a timer: a timer of period 0,
+reset per generation, starved the EventsExecutor's other timers (a 10 Hz wall timer fired 7
+times in 6 s; the diagnostics and watchdogs run on such timers). Order is deterministic:
+per topic, subscribers in the order they subscribed.
+
+What differs from the middleware (README "Single process"): the nodes' subscriptions to the
+bus topics are not endpoints of the ROS graph (`ros2 topic info` counts the outside readers
+only), and a publisher outside the process on a bus topic is not heard by the graph's nodes
+(lockstep admits one publisher per lockstep topic anyway).
+"""
+
+from collections import deque
+from typing import Callable
+
+from rclpy.node import Node
+from rclpy.serialization import serialize_message
+
+from adept_common.ros.qos import LOCKSTEP_PUB_QOS, LOCKSTEP_QOS
+
+# The topics the bus carries: every 1 kHz message of the lockstep chain.
+BUS_TOPICS = ('/joint_states', '/ft_sensor/raw', '/ft_sensor/wrench', '/joint_commands')
+
+
+class IntraProcessBus:
+    """Subscribers by topic, a queue of (topic, bytes), and the executor task that drains it."""
+
+    def __init__(self) -> None:
+        self._subscribers = {}
+        self._queue = deque()
+        self._executor = None
+        self._scheduled = False
+        self.delivered = 0            # callbacks run (diagnostics, tests)
+
+    def attach(self, executor) -> None:
+        """Drain on this executor (the one spinning every node of the bus)."""
+        if self._executor is not None:
+            raise RuntimeError('the intra-process bus is already attached to an executor')
+        self._executor = executor
+        if self._queue:
+            self._schedule()
+
+    def subscribe(self, topic: str, callback: Callable[[bytes], None]) -> None:
+        """Add a raw (bytes) callback for topic."""
+        self._subscribers.setdefault(topic, []).append(callback)
+
+    def subscribers(self, topic: str) -> int:
+        """How many callbacks take topic on the bus."""
+        return len(self._subscribers.get(topic, ()))
+
+    def post(self, topic: str, data: bytes) -> None:
+        """Queue data for topic's subscribers; a later executor event delivers it."""
+        if topic not in self._subscribers:
+            return
+        self._queue.append((topic, data))
+        if not self._scheduled and self._executor is not None:
+            self._schedule()
+
+    def _schedule(self) -> None:
+        self._scheduled = True
+        self._executor.create_task(self._drain)
+
+    def _drain(self) -> None:
+        self._scheduled = False            # what this generation posts schedules the next
+        queue, subscribers = self._queue, self._subscribers
+        for _ in range(len(queue)):
+            topic, data = queue.popleft()
+            for callback in subscribers[topic]:
+                callback(data)
+                self.delivered += 1
+
+
+class BusPublisher:
+    """A lockstep publisher: the bus's subscribers always, the middleware's when matched."""
+
+    def __init__(self, node: Node, msg_type, topic: str, bus: IntraProcessBus) -> None:
+        self._publisher = node.create_publisher(msg_type, topic, LOCKSTEP_PUB_QOS)
+        self._bus = bus
+        self.topic_name = topic
+
+    def publish(self, msg) -> None:
+        """Publish CDR bytes (a message object is serialized once for the bus)."""
+        data = msg if isinstance(msg, (bytes, bytearray)) else serialize_message(msg)
+        self._bus.post(self.topic_name, data)
+        if self._publisher.get_subscription_count():
+            self._publisher.publish(data)
+
+    def get_subscription_count(self) -> int:
+        """Readers of this topic: on the bus and through the middleware."""
+        return self._bus.subscribers(self.topic_name) + self._publisher.get_subscription_count()
+
+    def destroy(self) -> bool:
+        """Destroy the middleware publisher."""
+        return self._publisher.destroy()
+
+
+def lockstep_publisher(node: Node, msg_type, topic: str, bus: IntraProcessBus = None):
+    """Create a lockstep topic's publisher: on the bus when there is one that carries it."""
+    if bus is not None and topic in BUS_TOPICS:
+        return BusPublisher(node, msg_type, topic, bus)
+    return node.create_publisher(msg_type, topic, LOCKSTEP_PUB_QOS)
+
+
+def lockstep_subscription(node: Node, msg_type, topic: str, callback: Callable[[bytes], None],
+                          bus: IntraProcessBus = None) -> None:
+    """Take a lockstep topic as CDR bytes: from the bus when the node has one, else DDS."""
+    if bus is not None and topic in BUS_TOPICS:
+        bus.subscribe(topic, callback)
+    else:
+        node.create_subscription(msg_type, topic, callback, LOCKSTEP_QOS, raw=True)

@@ -1,0 +1,161 @@
+"""The intra-process bus of --single-process: deferred, ordered, outside readers still served."""
+
+import time
+
+import pytest
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.experimental import EventsExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+
+from adept_common.ros.intra_process import (BusPublisher, IntraProcessBus, lockstep_publisher,
+                                            lockstep_subscription)
+
+pytestmark = pytest.mark.unit
+
+
+@pytest.fixture
+def graph(ros):
+    """A node, an executor spinning it and a bus attached to the executor."""
+    node = rclpy.create_node('bus_test')
+    executor = EventsExecutor()
+    executor.add_node(node)
+    bus = IntraProcessBus()
+    bus.attach(executor)
+    yield node, bus, executor
+    executor.remove_node(node)
+    node.destroy_node()
+
+
+def spin_until(executor, condition, timeout_s=5.0):
+    deadline = time.monotonic() + timeout_s
+    while not condition() and time.monotonic() < deadline:
+        executor.spin_once(timeout_sec=0.05)
+    return condition()
+
+
+def test_a_post_is_delivered_by_the_executor_not_inside_the_call(graph):
+    node, bus, executor = graph
+    got = []
+    bus.subscribe('/joint_states', got.append)
+    bus.post('/joint_states', b'one')
+    assert got == []
+    assert spin_until(executor, lambda: got == [b'one'])
+
+
+def test_subscribers_get_each_message_in_order_and_a_reply_waits_one_event(graph):
+    node, bus, executor = graph
+    log = []
+    bus.subscribe('/joint_states', lambda data: log.append(('first', data)))
+    bus.subscribe('/joint_states', lambda data: log.append(('second', data)))
+
+    def reply(data):
+        log.append(('command', data))
+
+    def answer(data):
+        log.append(('sensor', data))
+        bus.post('/joint_commands', b'reply to ' + data)
+    bus.subscribe('/ft_sensor/raw', answer)
+    bus.subscribe('/joint_commands', reply)
+    bus.post('/joint_states', b's1')
+    bus.post('/ft_sensor/raw', b'r1')
+    executor.spin_once(timeout_sec=1.0)
+    # One event drains the generation queued before it; the reply posted meanwhile waits.
+    assert log == [('first', b's1'), ('second', b's1'), ('sensor', b'r1')]
+    assert spin_until(executor, lambda: len(log) == 4)
+    assert log[-1] == ('command', b'reply to r1')
+    assert bus.delivered == 4
+
+
+def test_a_topic_nobody_takes_on_the_bus_is_not_queued(graph):
+    node, bus, executor = graph
+    bus.post('/joint_states', b'lost')     # like a middleware topic without readers
+    got = []
+    bus.subscribe('/joint_states', got.append)
+    executor.spin_once(timeout_sec=0.1)
+    assert got == [] and bus.delivered == 0
+
+
+def test_the_bus_attaches_to_one_executor_only(graph):
+    node, bus, executor = graph
+    with pytest.raises(RuntimeError, match='already attached'):
+        bus.attach(executor)
+
+
+def test_draining_does_not_starve_the_executors_timers(graph):
+    node, bus, executor = graph
+    fires = []
+    node.create_timer(0.05, lambda: fires.append(1),
+                      clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def chain(data):                   # a lockstep chain that never rests
+        bus.post('/joint_states', data)
+    bus.subscribe('/joint_states', chain)
+    bus.post('/joint_states', b'step')
+    start = time.monotonic()
+    while time.monotonic() - start < 1.0:
+        executor.spin_once(timeout_sec=0.05)
+    assert bus.delivered > 1000          # the chain ran all along
+    assert len(fires) >= 15              # and the 20 Hz timer kept its pace (a timer-driven
+    #                                      drain of period 0 let it fire about once a second)
+
+
+def test_the_middleware_is_written_only_while_an_outside_reader_is_matched(graph):
+    node, bus, executor = graph
+    publisher = lockstep_publisher(node, JointState, '/joint_states', bus)
+    assert isinstance(publisher, BusPublisher)
+    written = []
+    inner = publisher._publisher.publish
+    publisher._publisher.publish = lambda data: (written.append(data), inner(data))
+    on_bus = []
+    lockstep_subscription(node, JointState, '/joint_states', on_bus.append, bus)
+    # The bus subscriber is no middleware endpoint: nothing outside reads, nothing written.
+    assert [s for s in node.subscriptions if s.topic_name == '/joint_states'] == []
+    publisher.publish(b'\x00\x01\x00\x00first')
+    assert spin_until(executor, lambda: len(on_bus) == 1)
+    assert written == [] and publisher.get_subscription_count() == 1
+    # An outside reader (a recorder, ros2 topic echo): every message reaches it as well.
+    outside_node = rclpy.create_node('outside_reader')
+    outside = []
+    outside_node.create_subscription(JointState, '/joint_states', outside.append,
+                                     QoSProfile(depth=10,
+                                                reliability=ReliabilityPolicy.RELIABLE),
+                                     raw=True)
+    executor.add_node(outside_node)
+    try:
+        assert spin_until(executor, lambda: publisher._publisher.get_subscription_count() == 1)
+        message = serialize_message(JointState(name=['joint1']))
+        publisher.publish(message)
+        assert spin_until(executor, lambda: len(on_bus) == 2 and len(outside) == 1)
+        assert on_bus[1] == message and outside == [message] and written == [message]
+        assert publisher.get_subscription_count() == 2
+    finally:
+        executor.remove_node(outside_node)
+        outside_node.destroy_node()
+
+
+def test_a_message_object_is_serialized_for_the_bus(graph):
+    node, bus, executor = graph
+    publisher = lockstep_publisher(node, JointState, '/joint_commands', bus)
+    got = []
+    bus.subscribe('/joint_commands', got.append)
+    message = JointState(name=['joint1', 'joint2'], effort=[1.0, 2.0])
+    publisher.publish(message)
+    assert spin_until(executor, lambda: got)
+    assert deserialize_message(got[0], JointState) == message
+
+
+def test_without_a_bus_the_lockstep_topics_are_plain_middleware_endpoints(ros):
+    node = rclpy.create_node('no_bus_test')
+    try:
+        publisher = lockstep_publisher(node, JointState, '/joint_states')
+        assert not isinstance(publisher, BusPublisher)
+        lockstep_subscription(node, JointState, '/joint_states', lambda data: None)
+        assert [s.topic_name for s in node.subscriptions] == ['/joint_states']
+        # A topic the bus does not carry stays on the middleware even with a bus.
+        other = lockstep_publisher(node, JointState, '/nac/state', IntraProcessBus())
+        assert not isinstance(other, BusPublisher)
+    finally:
+        node.destroy_node()
