@@ -45,28 +45,33 @@ def test_a_post_is_delivered_by_the_executor_not_inside_the_call(graph):
     assert spin_until(executor, lambda: got == [b'one'])
 
 
-def test_subscribers_get_each_message_in_order_and_a_reply_waits_one_event(graph):
+def test_subscribers_get_each_message_in_order_and_one_event_delivers_one_step(graph):
     node, bus, executor = graph
     log = []
     bus.subscribe('/joint_states', lambda data: log.append(('first', data)))
     bus.subscribe('/joint_states', lambda data: log.append(('second', data)))
 
-    def reply(data):
-        log.append(('command', data))
+    def command(data):
+        log.append(('sim', data))
+        bus.post('/joint_states', b'next state')   # the next step's chain
 
-    def answer(data):
+    def sensor(data):
         log.append(('sensor', data))
-        bus.post('/joint_commands', b'reply to ' + data)
-    bus.subscribe('/ft_sensor/raw', answer)
-    bus.subscribe('/joint_commands', reply)
+        bus.post('/ft_sensor/wrench', b'wrench of ' + data)
+    bus.subscribe('/ft_sensor/raw', sensor)
+    bus.subscribe('/ft_sensor/wrench', lambda data: (log.append(('controller', data)),
+                                                     bus.post('/joint_commands', b'command')))
+    bus.subscribe('/joint_commands', command)
     bus.post('/joint_states', b's1')
     bus.post('/ft_sensor/raw', b'r1')
     executor.spin_once(timeout_sec=1.0)
-    # One event drains the generation queued before it; the reply posted meanwhile waits.
-    assert log == [('first', b's1'), ('second', b's1'), ('sensor', b'r1')]
-    assert spin_until(executor, lambda: len(log) == 4)
-    assert log[-1] == ('command', b'reply to r1')
-    assert bus.delivered == 4
+    # One event: the step's four messages in publication order, what they posted included;
+    # the next step's state waits for the next event (the executor serves others between).
+    assert log == [('first', b's1'), ('second', b's1'), ('sensor', b'r1'),
+                   ('controller', b'wrench of r1'), ('sim', b'command')]
+    assert bus.delivered == 5
+    executor.spin_once(timeout_sec=1.0)
+    assert log[5:] == [('first', b'next state'), ('second', b'next state')]
 
 
 def test_a_topic_nobody_takes_on_the_bus_is_not_queued(graph):

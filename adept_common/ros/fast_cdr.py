@@ -60,7 +60,15 @@ class FixedLayout:
 
     def __init__(self, writer: _Writer, stamp_offset: int, blocks: dict) -> None:
         self.template = bytes(writer.buffer)
-        self.constants = tuple(writer.constants)
+        # Adjacent constant items compared as one run (a JointState's 14 items are 4 runs):
+        # decoding checks every constant byte, in fewer comparisons.
+        runs = []
+        for offset, item in writer.constants:
+            if runs and runs[-1][0] + len(runs[-1][1]) == offset:
+                runs[-1] = (runs[-1][0], runs[-1][1] + item)
+            else:
+                runs.append((offset, item))
+        self.constants = tuple(runs)
         self.stamp_offset = stamp_offset
         self.blocks = dict(blocks)          # name -> (offset, count)
 

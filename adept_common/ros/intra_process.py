@@ -10,11 +10,13 @@ publisher's CDR bytes straight to the subscribers' callbacks in this process, an
 the middleware only while a subscriber outside the bus is matched (a recorder, `ros2 topic
 echo`, a test's client), so every outside reader still gets every message.
 
-Delivery is deferred, never nested inside publish(): a task on the executor drains, per
-executor event, the messages queued before the drain began (one generation: the state a
-step published, then the wrench it produced, then the command), in publication order, so
-the executor serves services, parameters, timers, /clock and the supervisor's commands in
-between and the lockstep chain cannot recurse. A task, not a timer: a timer of period 0,
+Delivery is deferred, never nested inside publish(): a task on the executor drains the
+queue in publication order, what the callbacks post included, up to MESSAGES_PER_EVENT
+messages (one lockstep step's four: the state and raw wrench a step published, the wrench
+it produced, the command), then hands the executor back, so services, parameters, timers,
+/clock and the supervisor's commands are served every step and the chain cannot recurse
+(one task per generation of the chain cost 3 tasks per step, 5% of the step in rclpy's
+Task). A task, not a timer: a timer of period 0,
 reset per generation, starved the EventsExecutor's other timers (a 10 Hz wall timer fired 7
 times in 6 s; the diagnostics and watchdogs run on such timers). Order is deterministic:
 per topic, subscribers in the order they subscribed.
@@ -35,6 +37,8 @@ from adept_common.ros.qos import LOCKSTEP_PUB_QOS, LOCKSTEP_QOS
 
 # The topics the bus carries: every 1 kHz message of the lockstep chain.
 BUS_TOPICS = ('/joint_states', '/ft_sensor/raw', '/ft_sensor/wrench', '/joint_commands')
+# Messages delivered per executor event: a lockstep step publishes one on each bus topic.
+MESSAGES_PER_EVENT = len(BUS_TOPICS)
 
 
 class IntraProcessBus:
@@ -76,13 +80,18 @@ class IntraProcessBus:
         self._executor.create_task(self._drain)
 
     def _drain(self) -> None:
-        self._scheduled = False            # what this generation posts schedules the next
         queue, subscribers = self._queue, self._subscribers
-        for _ in range(len(queue)):
+        self._scheduled = True             # posts during the drain join it
+        for _ in range(MESSAGES_PER_EVENT):
+            if not queue:
+                break
             topic, data = queue.popleft()
             for callback in subscribers[topic]:
                 callback(data)
                 self.delivered += 1
+        self._scheduled = False
+        if queue:
+            self._schedule()
 
 
 class BusPublisher:
