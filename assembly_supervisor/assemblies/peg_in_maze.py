@@ -67,9 +67,10 @@ class MazeParams(AssemblyParams):
     init_speed_m_s: float = 0.02
     search_range_m: float = param(0.045, 'radius of the spiral search around where the '
                                   'peg landed (m): the 30 mm of play, diagonally')
-    spiral_pitch_m: float = param(0.003, 'spiral pitch (m): the width of the band where the '
-                                  'key enters a 16 mm slot (a 5.6 mm pitch missed 3 of 12 '
-                                  'SS slots)')
+    spiral_pitch_m: float = param(0.006, 'spiral pitch (m): below the 7 mm disc where the '
+                                  'peg hangs over a 58 mm hole; the key finds its slot in the '
+                                  'probe that "key bears alone" starts there (3 mm took twice '
+                                  'as long, and the layer crept out of reach meanwhile)')
     spiral_speed_m_s: float = param(0.021, 'speed along the spiral (m/s)')
     search_yaw_amplitude_rad: float = param(math.radians(4.0), 'rotational search: the yaw '
                                             "sweep's half width around the key direction")
