@@ -113,10 +113,6 @@ class BusPublisher:
         """Readers of this topic: on the bus and through the middleware."""
         return self._bus.subscribers(self.topic_name) + self._publisher.get_subscription_count()
 
-    def destroy(self) -> bool:
-        """Destroy the middleware publisher."""
-        return self._publisher.destroy()
-
 
 def lockstep_publisher(node: Node, msg_type, topic: str, bus: IntraProcessBus = None):
     """Create a lockstep topic's publisher: on the bus when there is one that carries it."""
