@@ -183,7 +183,11 @@ def run_single_process(files: list, record: bool = False, intra_process: bool = 
         for node in nodes:
             guard_clock(node)
             executor.add_node(node)
-        nodes[0].spin(executor, stop_request.running)
+        if bus is None:
+            nodes[0].spin(executor, stop_request.running)
+        else:           # a callback's exception on the bus ends the loop and is raised here
+            nodes[0].spin(executor, lambda: stop_request.running() and bus.failure is None)
+            bus.raise_failure()
     finally:
         for node in reversed(nodes):
             node.destroy_node()

@@ -74,6 +74,25 @@ def test_subscribers_get_each_message_in_order_and_one_event_delivers_one_step(g
     assert log[5:] == [('first', b'next state'), ('second', b'next state')]
 
 
+def test_a_callbacks_exception_stops_the_bus_and_is_raised_to_the_spin_loop(graph):
+    node, bus, executor = graph
+    got = []
+
+    def broken(data):
+        raise ValueError('broken callback')
+    bus.subscribe('/joint_states', broken)
+    bus.subscribe('/ft_sensor/raw', got.append)
+    bus.post('/joint_states', b'state')
+    bus.post('/ft_sensor/raw', b'raw')
+    executor.spin_once(timeout_sec=1.0)          # the process survives the task
+    assert isinstance(bus.failure, ValueError) and got == []
+    bus.post('/ft_sensor/raw', b'after')
+    executor.spin_once(timeout_sec=0.1)
+    assert got == []                             # stopped, as a node whose callback raised
+    with pytest.raises(ValueError, match='broken callback'):
+        bus.raise_failure()
+
+
 def test_a_topic_nobody_takes_on_the_bus_is_not_queued(graph):
     node, bus, executor = graph
     bus.post('/joint_states', b'lost')     # like a middleware topic without readers

@@ -50,6 +50,7 @@ class IntraProcessBus:
         self._executor = None
         self._scheduled = False
         self.delivered = 0            # callbacks run (diagnostics, tests)
+        self.failure = None           # the exception a callback raised: the bus stopped
 
     def attach(self, executor) -> None:
         """Drain on this executor (the one spinning every node of the bus)."""
@@ -82,16 +83,28 @@ class IntraProcessBus:
     def _drain(self) -> None:
         queue, subscribers = self._queue, self._subscribers
         self._scheduled = True             # posts during the drain join it
-        for _ in range(MESSAGES_PER_EVENT):
-            if not queue:
-                break
-            topic, data = queue.popleft()
-            for callback in subscribers[topic]:
-                callback(data)
-                self.delivered += 1
+        try:
+            for _ in range(MESSAGES_PER_EVENT):
+                if not queue:
+                    break
+                topic, data = queue.popleft()
+                for callback in subscribers[topic]:
+                    callback(data)
+                    self.delivered += 1
+        except Exception as error:         # noqa: B902 - raised again by raise_failure()
+            # An exception leaving an EventsExecutor task crashes the process (SIGSEGV in
+            # this rclpy); a subscription's callback would raise out of spin_once instead.
+            self.failure = error
+            queue.clear()
+            return                         # stays scheduled: nothing more is delivered
         self._scheduled = False
         if queue:
             self._schedule()
+
+    def raise_failure(self) -> None:
+        """Raise the exception a callback raised on the bus, if one did (the spin loop's)."""
+        if self.failure is not None:
+            raise self.failure
 
 
 class BusPublisher:
