@@ -133,9 +133,8 @@ class SimNode(Node):
         self.clock_pub = self.create_publisher(Clock, '/clock', LOCKSTEP_PUB_QOS)
         # With an intra-process bus (bringup --single-process) the lockstep topics between
         # this process's nodes skip the middleware (adept_common.ros.intra_process).
-        bus = intra_process
-        self.joint_pub = lockstep_publisher(self, JointState, '/joint_states', bus)
-        self.raw_pub = lockstep_publisher(self, WrenchStamped, '/ft_sensor/raw', bus)
+        self.joint_pub = lockstep_publisher(self, JointState, '/joint_states', intra_process)
+        self.raw_pub = lockstep_publisher(self, WrenchStamped, '/ft_sensor/raw', intra_process)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Whether the gripper holds the part (latched; on every change): the supervisor ends
         # an assembly whose part someone else released.
@@ -146,7 +145,8 @@ class SimNode(Node):
         self.breakaway_pub = self.create_publisher(String, '/adept_sim/breakaway', LATCHED_QOS)
         self._breakaway_reported = None
         self._publish_breakaway()
-        lockstep_subscription(self, JointState, '/joint_commands', self._on_command, bus)
+        lockstep_subscription(self, JointState, '/joint_commands', self._on_command,
+                              intra_process)
         self.create_service(Trigger, '/adept_sim/reset', self._on_reset)
         self.create_service(SetBool, '/adept_sim/gripper', self._on_gripper)
         self.create_service(SetBool, '/adept_sim/rcc_lock', self._on_rcc_lock)

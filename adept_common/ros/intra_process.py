@@ -16,10 +16,10 @@ messages (one lockstep step's four: the state and raw wrench a step published, t
 it produced, the command), then hands the executor back, so services, parameters, timers,
 /clock and the supervisor's commands are served every step and the chain cannot recurse
 (one task per generation of the chain cost 3 tasks per step, 5% of the step in rclpy's
-Task). A task, not a timer: a timer of period 0,
-reset per generation, starved the EventsExecutor's other timers (a 10 Hz wall timer fired 7
-times in 6 s; the diagnostics and watchdogs run on such timers). Order is deterministic:
-per topic, subscribers in the order they subscribed.
+Task). A task, not a timer: a timer of period 0, reset per generation, starved the
+EventsExecutor's other timers (a 10 Hz wall timer fired 7 times in 6 s; the diagnostics and
+watchdogs run on such timers). Order is deterministic: per topic, subscribers in the order
+they subscribed.
 
 What differs from the middleware (README "Single process"): the nodes' subscriptions to the
 bus topics are not endpoints of the ROS graph (`ros2 topic info` counts the outside readers
