@@ -48,7 +48,11 @@ def parse_args(argv=None) -> argparse.Namespace:
                         help='also start bag_recorder (its parameters from the files)')
     parser.add_argument('--no-default-params', action='store_true',
                         help="do not load the package's config/ft_sensor.yaml first")
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.no_intra_process and not args.single_process:
+        parser.error('--no-intra-process applies to --single-process only (separate '
+                     'processes always talk through the middleware)')
+    return args
 
 
 def params_files(args: argparse.Namespace) -> list:

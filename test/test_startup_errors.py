@@ -45,3 +45,13 @@ def test_a_bad_start_up_value_is_one_line(tmp_path, name, args, expected):
     code, lines = start(NODES[name], *args, tmp_path=tmp_path)
     assert code == 1 and len(lines) == 1, lines
     assert lines[0].startswith(f'{name}: cannot start: ') and expected in lines[0]
+
+
+def test_bringup_refuses_no_intra_process_without_single_process(capsys):
+    from assembly_rigs.bringup import parse_args
+    with pytest.raises(SystemExit) as raised:
+        parse_args(['--no-intra-process'])
+    assert raised.value.code == 2
+    assert '--no-intra-process applies to --single-process only' in capsys.readouterr().err
+    args = parse_args(['--single-process', '--no-intra-process'])
+    assert args.single_process and args.no_intra_process
