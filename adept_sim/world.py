@@ -121,6 +121,7 @@ class AdeptWorld:
         # Bullet reports the joint reaction about the child's centre of mass.
         self._sensor_com = np.array(pb.getDynamicsInfo(self.robot, self.sensor_joint,
                                                        physicsClientId=c)[3])
+        self._wrench = None                 # sensor_wrench's read of the current step
         self.part_link = self.link_index['part']
         self.tcp_link = self.link_index['tcp']
         self._part_dynamics = pb.getDynamicsInfo(self.robot, self.part_link, physicsClientId=c)
@@ -198,6 +199,7 @@ class AdeptWorld:
                            physicsClientId=c)
         for index in self.rcc:
             pb.resetJointState(self.robot, index, 0.0, 0.0, physicsClientId=c)
+        self._wrench = None
         self._reattach()
         self.release_hand()
         self._breakaway_over_steps = 0
@@ -233,8 +235,15 @@ class AdeptWorld:
 
         Sensor frame.
 
-        Moments are about the sensor frame's origin (the JR3 measuring plane).
+        Moments are about the sensor frame's origin (the JR3 measuring plane). Kept until
+        the next physics step or reset: the break-away check and the published reading of
+        a step share one read.
         """
+        if self._wrench is None:
+            self._wrench = self._read_sensor_wrench()
+        return self._wrench.copy()
+
+    def _read_sensor_wrench(self) -> np.ndarray:
         reaction = np.array(pb.getJointState(self.robot, self.sensor_joint,
                                              physicsClientId=self.client)[2])
         fx, fy, fz = reaction[:3]
@@ -433,6 +442,7 @@ class AdeptWorld:
         for hook in self._step_hooks:
             hook()
         pb.stepSimulation(physicsClientId=c)
+        self._wrench = None
         applied = pb.getJointState(self.robot, self.arm[2], physicsClientId=c)[3]
         self._z_friction_prev_n = 0.0 if self.braked else applied
 
