@@ -222,11 +222,17 @@ class SupervisorCore:
             and self.controller_mode == params.controller
 
     # --- every step ----------------------------------------------------------------------
+    @property
+    def ticking(self) -> bool:
+        """Whether step() looks at the pose and wrench: an assembly configuring or running."""
+        return self.phase in (CONFIGURING, RUNNING)
+
     def step(self, stamp_ns: int, pose: np.ndarray, wrench: np.ndarray,
              now_wall: float, tilt: np.ndarray = None) -> Actions:
         """One synchronised step of sensed data (TCP pose, wrench x, y, z, yaw moment).
 
         tilt: (Mx, My) about the tool point (RobotModel.tool_tilt), when the caller has them.
+        While not ticking, pose and wrench may be None: the step only keeps the time.
         """
         actions = Actions()
         sense = Sense(t=stamp_ns / NS, pose=pose, wrench=wrench,

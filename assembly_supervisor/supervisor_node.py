@@ -225,6 +225,9 @@ class SupervisorNode(Node):
 
     # --- the control cycle -------------------------------------------------------------
     def _on_step(self, stamp_ns: int, inputs: dict) -> None:
+        if not self.core.ticking:            # no assembly: no kinematics, the time kept
+            self._act(self.core.step(stamp_ns, None, None, time.monotonic()))
+            return
         pose = self.model.forward_kinematics(inputs['joints'])
         wrench = np.asarray(inputs['wrench'], float)
         self._act(self.core.step(stamp_ns, pose, wrench[[0, 1, 2, 5]], time.monotonic(),

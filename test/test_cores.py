@@ -250,6 +250,29 @@ def test_core_reports_why_it_cannot_start():
     assert 'lately' in core.not_ready('tiny', 12.0)           # data older than 1 s
 
 
+def test_an_idle_core_keeps_time_without_a_pose_and_ticks_once_started():
+    # The node skips the kinematics while no assembly configures or runs.
+    core = SupervisorCore(lead_ns=5 * MS)
+    core.task, core.sensor_tared, core.controller_mode = Task(), True, 'nac'
+    assert not core.ticking
+    assert core.step(0, None, None, 100.0).command is None
+    assert core.not_ready('tiny', 100.5) == ''           # the idle step counts as fresh data
+    core.request_start(tiny_run(), AssemblyParams.create(), 100.5)
+    assert core.ticking
+    core.configured('rcc', True)
+    core.configured('controller', True)
+    started = core.step(MS, np.zeros(4), np.zeros(4), 100.6)
+    assert core.phase == 'RUNNING' and started.results[0]['outcome'] is None
+    ended = []
+    for k in range(2, 100000):
+        ended = core.step(k * MS, np.zeros(4), np.zeros(4), 100.6).results
+        if ended:
+            break
+    assert ended[-1]['outcome'] == 'assembled' and not core.ticking
+    core.step(0, None, None, 101.0)                       # a reset while finished: idle
+    assert core.phase == 'IDLE'
+
+
 def test_core_configures_then_runs_then_reports():
     core = ready_core()
     params = AssemblyParams.create(controller='ifc', rcc='compliant')
