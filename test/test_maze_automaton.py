@@ -305,6 +305,22 @@ def test_a_verdict_resting_on_a_probe_is_searched_in_full_first():
     assert result['reason'] == '' and result['figures']['turns'] == 0
 
 
+@pytest.mark.parametrize('full_pitch, outcome', [(0.003, 'assembled'), (0.006, 'no_solution')])
+def test_the_search_in_full_runs_its_own_finer_spiral_from_the_centre(full_pitch, outcome):
+    # Layer 3's hole, 5 mm off, admits the peg within 1.5 mm only: the 6 mm spiral passes
+    # 2 mm from it. A false bearing's probe ends "key blocked", and the search in full that
+    # confirms the give-up starts again from its centre at full_search_pitch_m: at 3 mm it
+    # finds the hole, at the search's own 6 mm it cannot (seed 5044 gave up so).
+    run, records = run_maze('C,SS+,SS+,DS,C,C', bearing_time_s=0.01, probe_radius_m=0.002,
+                            spiral_pitch_m=0.006, full_search_pitch_m=full_pitch,
+                            peg_options=dict(clearance=0.0015, holes={3: (-0.005, 0.0)},
+                                             false_bearing=((0.002, 0.0), 0.0015)))
+    result = run.result()
+    assert 'key blocked over a hole' in [r.event for r in records]
+    assert result['figures']['full_searches'] >= 1
+    assert result['outcome'] == outcome, result
+
+
 def test_a_ds_reading_the_key_contradicts_is_corrected_to_ss_and_given_up():
     # Layer 2 (SS+) read as DS (stops 5 deg apart against a 3 deg threshold: seed 5041 read
     # 30.6 deg against 30). Layer 3 (SS-) refuses +x: back up to layer 1, turn; layer 2 then

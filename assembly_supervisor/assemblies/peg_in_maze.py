@@ -71,6 +71,9 @@ class MazeParams(AssemblyParams):
                                   'peg hangs over a 58 mm hole; the key finds its slot in the '
                                   'probe that "key bears alone" starts there (3 mm took twice '
                                   'as long, and the layer crept out of reach meanwhile)')
+    full_search_pitch_m: float = param(0.003, 'the pitch of a search in full, which confirms '
+                                       'a give-up resting on a probe (m): with no probe, '
+                                       'the spiral alone must put the key into a slot')
     spiral_speed_m_s: float = param(0.021, 'speed along the spiral (m/s)')
     search_yaw_amplitude_rad: float = param(math.radians(4.0), 'rotational search: the yaw '
                                             "sweep's half width around the key direction")
@@ -194,15 +197,22 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
     init = GoTo(init_target, speed_m_s=p.init_speed_m_s, force_n=p.search_force_n,
                 established_n=p.press_established_n, low_n=p.found_hole_force_n)
 
-    def swept_spiral(pitch_m, radius_m, memory_key):
-        return YawSweptSearch(lambda ctx: SpiralPath(pitch_m, radius_m), yaw_for=key_yaw,
+    def in_full(ctx):
+        return key_sign(ctx) in ctx.memory['full'].get(ctx.memory['depth'], ())
+
+    def search_path(ctx):
+        pitch = p.full_search_pitch_m if in_full(ctx) else p.spiral_pitch_m
+        return SpiralPath(pitch, p.search_range_m)
+
+    def swept_spiral(path_for, memory_key):
+        return YawSweptSearch(path_for, yaw_for=key_yaw,
                               amplitude_rad=p.search_yaw_amplitude_rad,
                               rate_rad_s=p.search_yaw_rate_rad_s, speed_m_s=p.spiral_speed_m_s,
                               force_n=p.search_force_n, established_n=p.press_established_n,
                               low_n=p.found_hole_force_n, memory_key=memory_key)
 
-    search = swept_spiral(p.spiral_pitch_m, p.search_range_m, 'search')
-    probe = swept_spiral(p.probe_pitch_m, p.probe_radius_m, 'probe')
+    search = swept_spiral(search_path, 'search')
+    probe = swept_spiral(lambda ctx: SpiralPath(p.probe_pitch_m, p.probe_radius_m), 'probe')
     move = Move(p.move_force_n)
 
     def turn_target(ctx):            # the key around (toward -x counter-clockwise)
@@ -264,8 +274,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         fz = ctx.fz
         bearing = False
         depth = ctx.memory['depth']
-        if 0 < depth < LAYERS - 1 and fz > p.press_established_n and \
-                key_sign(ctx) not in ctx.memory['full'].get(depth, ()):
+        if 0 < depth < LAYERS - 1 and fz > p.press_established_n and not in_full(ctx):
             mx, my = ctx.sense.tilt
             cx, cy = -my / fz, mx / fz
             yaw = float(ctx.sense.pose[3])
@@ -326,7 +335,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
 
         A probe's "key blocked" may be false (a C rim, a slot's ledge, a stack that holds
         the peg off the hole). Before giving up (NO_SOLUTION, FAILED) the direction a probe
-        ended is searched in full, with no probe: the thesis' search.
+        ended is searched in full, with no probe: the thesis' search, from its centre, at
+        full_search_pitch_m.
         """
         if target not in ('NO_SOLUTION', 'FAILED'):
             return target
@@ -347,9 +357,11 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             ctx.memory['plan'] = None
             ctx.memory['reason'] = ''
             return 'TURN'
-        if sign in probed:                          # on along this spiral, in full
+        if sign in probed:                          # this way again, in full from its centre
             probed.remove(sign)
             full.append(sign)
+            if ctx.memory['search'] is not None:
+                ctx.memory['search']['s'] = 0.0
             ctx.memory['reason'] = ''
             return 'SEARCH'
         return target
@@ -592,6 +604,7 @@ def maze_figures(automaton: Automaton) -> dict:
             'depth_reached': memory.get('depth'),
             'false_events_recovered': int(memory.get('false_events', 0)),
             'probes': int(memory.get('probes', 0)),
+            'full_searches': sum(len(signs) for signs in memory.get('full', {}).values()),
             'corrections': list(memory.get('corrections', [])),
             'search_time_s': round(automaton.time_in.get('SEARCH', 0.0), 3),
             'identify_time_s': round(automaton.time_in.get('IDENTIFY', 0.0), 3)}
