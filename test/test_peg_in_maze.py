@@ -10,12 +10,13 @@ import pytest
 from adept_common.params import ParamError
 from adept_sim.fixtures.geometry import (hole_fits_plate, inside_outline, ordered_outline,
                                          outlined_plate_pieces)
-from adept_sim.fixtures.layers import (build_stack, LAYER_SIZE_M, LAYER_THICKNESS_M,
-                                       layered_task, TaskError)
+from adept_sim.fixtures.layers import (build_stack, CONTAINER_CENTRE_M, LAYER_SIZE_M,
+                                       LAYER_THICKNESS_M, layered_task, TaskError)
 from adept_sim.fixtures.peg_in_hole import peg_in_hole_task
-from adept_sim.fixtures.peg_in_maze import (all_configurations, FIXTURE, KEY_TIP_M, KEYED_PEG,
-                                            Layer, layer_outline, maze_task, MazeError,
-                                            oracle, parse_configuration, PegInMazeTask)
+from adept_sim.fixtures.peg_in_maze import (all_configurations, FIXTURE, KEY_TIP_M,
+                                            keyed_passage_slack, KEYED_PEG, keyed_slack, Layer,
+                                            layer_outline, maze_task, MazeError, oracle,
+                                            parse_configuration, PegInMazeTask)
 
 pytestmark = pytest.mark.unit
 
@@ -165,6 +166,62 @@ def test_every_drawn_slotted_hole_fits_its_plate_and_the_other_tasks_are_unchang
         else:
             redrawn += 1
     assert kept > 0 and redrawn > 0          # both kinds of seed were tried
+
+
+def test_the_keyed_passage_from_a_c_layer_has_the_room_worked_by_hand():
+    """Into layer 2 (SS+) with the key in layer 1 (C), whose hole has no offset or turn."""
+    layers = parse_configuration('C,SS+,C,DS,SS-,C')
+    centre = np.array(CONTAINER_CENTRE_M)
+    flat = (0.0, (0.0, 0.0))
+    # Key along +x: the C hole within 2.5 mm toward the key, the peg within 3.5 mm of the
+    # slotted hole's centre, the C layer sliding 15 mm: open up to 21 mm along x.
+    assert keyed_passage_slack(layers, 2, 1, centre + (0.021, 0.0), flat) == \
+        pytest.approx(0.0, abs=1e-9)
+    assert keyed_passage_slack(layers, 2, 1, centre + (0.0215, 0.0), flat) == \
+        pytest.approx(-0.0005)
+    # The key the other way: the peg's body has 11.5 mm on that side, 9 mm to spare there.
+    assert keyed_passage_slack(layers, 2, -1, centre + (0.021, 0.0), flat) == \
+        pytest.approx(0.009)
+    # Across: the play, the slot's 1.5 mm and the key's corners in the C circle.
+    across = 0.015 + 0.0015 + math.sqrt(0.037 ** 2 - KEY_TIP_M ** 2) - 0.0065
+    assert keyed_passage_slack(layers, 2, 1, centre + (0.0, across), flat) == \
+        pytest.approx(0.0, abs=1e-9)
+    # A layer turned 1 deg takes 1.47 mm of its play along x.
+    yaw = math.radians(1.0)
+    taken = 0.080 * (math.cos(yaw) - 1.0) + 0.085 * math.sin(yaw)
+    assert keyed_passage_slack(layers, 2, 1, centre + (0.021, 0.0), (yaw, (0.0, 0.0))) == \
+        pytest.approx(-taken)
+    # Nothing above is C: the peg's body alone limits the way (the stack's reach check).
+    assert keyed_passage_slack(layers, 3, 1, centre + (0.03, 0.03), flat) == math.inf
+    assert keyed_passage_slack(layers, 1, 1, centre, flat) == math.inf
+
+
+def test_the_draw_keeps_every_keyed_passage_open_and_the_other_tasks_unchanged():
+    """Seeds 5022 and 7002 drew tasks whose keyed passage was shut; they are drawn again.
+
+    7002 (C,C,SS+,DS,SS-,C): layer 2 against the container's wall, its hole 10.5 mm short
+    of layer 3's, the key's tip at its rim under the 40 N pull; layer 3 took no key along
+    +x, and the run failed "no hole on layer 3 with the key either way".
+    """
+    shut = [(5022, 'C,DS,SS-,SS+,C,C'), (7002, 'C,C,SS+,DS,SS-,C')]
+    pairs = shut + list(itertools.product(range(5000, 5004), all_configurations()[::6]))
+    kept, redrawn = 0, []
+    for seed, configuration in pairs:
+        task = maze_task(seed, configuration)
+        assert keyed_slack(task) >= 0.0
+        layers = parse_configuration(configuration)
+
+        def fits(i, offset, layers=layers):
+            return hole_fits_plate(LAYER_SIZE_M, offset, layer_outline(layers[i - 1]))
+        diameters = [0.074 if layer.kind == 'C' else 0.058 for layer in layers]
+        plain = layered_task(seed, stream='task/peg_in_maze/layout', hole_diameters=diameters,
+                             draw='thesis', hole_fits=fits)
+        if keyed_slack(PegInMazeTask(seed, configuration, plain)) >= 0.0:
+            assert plain == task.layout
+            kept += 1
+        else:
+            redrawn.append((seed, configuration))
+    assert kept > 0 and set(shut) <= set(redrawn)
 
 
 def drop(make_world_with, model, layer: Layer, key_deg: float) -> float:
