@@ -321,6 +321,27 @@ def test_the_search_in_full_runs_its_own_finer_spiral_from_the_centre(full_pitch
     assert result['outcome'] == outcome, result
 
 
+@pytest.mark.parametrize('blocked_at', [(0.002, 0.0), None])
+def test_a_false_probe_the_other_way_through_a_ds_layer_is_searched_in_full(blocked_at):
+    # C,DS,SS+,SS-,C,C is futile, and proving it takes the key along +x into layer 3 (SS+).
+    # A false bearing at depth 2 ends +x's probe "key blocked"; the key then goes -x through
+    # the DS layer (a backtrack), which layer 3 refuses for true. Before giving up, +x is
+    # searched in full: back up to layer 1, turn, down again (seed 7008 failed there: "no
+    # hole found on layer 3 with the key either way"). Without the false bearing, the same
+    # verdict with no such detour.
+    options = dict(holes={3: (-0.005, 0.0), 4: (-0.005, 0.0)})
+    if blocked_at is not None:
+        options['false_bearing'] = (blocked_at, 0.0015)
+    run, records = run_maze('C,DS,SS+,SS-,C,C', bearing_time_s=0.01, probe_radius_m=0.002,
+                            peg_options=options)
+    result = run.result()
+    assert result['outcome'] == 'no_solution', result
+    assert 'layer 3 (SS) holds it that way' in result['reason']
+    assert result['figures']['depth_reached'] == 3
+    expected = 2 if blocked_at is not None else 0
+    assert result['figures']['backtracks'] == expected
+
+
 def test_a_ds_reading_the_key_contradicts_is_corrected_to_ss_and_given_up():
     # Layer 2 (SS+) read as DS (stops 5 deg apart against a 3 deg threshold: seed 5041 read
     # 30.6 deg against 30). Layer 3 (SS-) refuses +x: back up to layer 1, turn; layer 2 then

@@ -336,7 +336,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         A probe's "key blocked" may be false (a C rim, a slot's ledge, a stack that holds
         the peg off the hole). Before giving up (NO_SOLUTION, FAILED) the direction a probe
         ended is searched in full, with no probe: the thesis' search, from its centre, at
-        full_search_pitch_m.
+        full_search_pitch_m; with the key turned (in a C layer), or back through a DS layer
+        from the C layer above it, when the probe was the other way's.
         """
         if target not in ('NO_SOLUTION', 'FAILED'):
             return target
@@ -364,6 +365,16 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
                 ctx.memory['search']['s'] = 0.0
             ctx.memory['reason'] = ''
             return 'SEARCH'
+        if -sign in probed and here == 'DS' and layer_type(ctx, depth - 1) == 'C':
+            # The other way rested on a probe too: back up to the C layer above, turn the
+            # key there and come down to search that way in full (seed 7008).
+            probed.remove(-sign)
+            full.append(-sign)
+            ctx.memory['backtracks'] += 1
+            ctx.memory['depth'] = depth - 1
+            ctx.memory['plan'] = 'turn_and_return'
+            ctx.memory['reason'] = ''
+            return 'RAISE'
         return target
 
     def direction(sign):
