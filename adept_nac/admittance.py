@@ -30,6 +30,7 @@ DEFAULT_ADMITTANCE = {
     'nac_kv': [390.0, 160.0, 1700.0, 2.0],
     'max_distance': [0.05, 0.05, 0.05, 0.5],
     'max_wrench': [100.0, 100.0, 150.0, 4.0],
+    'max_model_speed': [0.0, 0.0, 0.0, 0.0],
 }
 
 
@@ -52,10 +53,18 @@ class AdmittanceGains:
     kv: np.ndarray
     max_distance: np.ndarray
     max_wrench: np.ndarray
+    max_model_speed: np.ndarray
 
     @classmethod
-    def create(cls, *, k_vir, b_vir, kp, kv, max_distance, max_wrench) -> 'AdmittanceGains':
-        """Validate: K_vir symmetric positive definite, B_vir symmetric positive semidefinite."""
+    def create(cls, *, k_vir, b_vir, kp, kv, max_distance, max_wrench,
+               max_model_speed=(0.0, 0.0, 0.0, 0.0)) -> 'AdmittanceGains':
+        """Validate: K_vir symmetric positive definite, B_vir symmetric positive semidefinite.
+
+        max_model_speed: the NAC model's task-space speed at most this per axis (m/s, rad/s;
+        0: no cap). A peg held against a rim while the attractor runs on stores the spring's
+        pull; let go, the model runs through it at several times the path's speed into the
+        next rim (seed 7014 of the peg-in-maze: 80 mm/s, 454 N).
+        """
         k = square_matrix(k_vir, 'k_vir')
         b = square_matrix(b_vir, 'b_vir')
         for name, matrix, strict in (('k_vir', k, True), ('b_vir', b, False)):
@@ -71,7 +80,9 @@ class AdmittanceGains:
                    max_distance=finite_vector(max_distance, 4, 'max_distance',
                                               strictly_positive=True),
                    max_wrench=finite_vector(max_wrench, 4, 'max_wrench',
-                                            strictly_positive=True))
+                                            strictly_positive=True),
+                   max_model_speed=finite_vector(max_model_speed, 4, 'max_model_speed',
+                                                 minimum=0.0))
 
 
 def damping_for(ratio: np.ndarray, k_vir: np.ndarray, inertia: np.ndarray) -> np.ndarray:
@@ -171,7 +182,7 @@ class AdmittanceController:
         f_vir, dc, wc = self._virtual_wrench(p_attr, v_attr, p_ref, v_ref, override)
         tau_model = jacobian_m.T @ (f_vir + np.asarray(f_env, float))        # eq. (4.2)
         alpha = tau_model / self.inertia_diagonal        # eq. (4.3), H diagonal
-        self.omega = self.omega + alpha * self.dt_s
+        self.omega = self._capped(jacobian_m, self.omega + alpha * self.dt_s)
         self.theta = self.theta + self.omega * self.dt_s
         tau = (self.gains.kp * (self.theta - q) + self.gains.kv * (self.omega - qd)
                + jacobian.T @ f_vir)                                          # eq. (4.4)
@@ -189,6 +200,17 @@ class AdmittanceController:
                 * model.coupling.actuator_positions(planned)
         return tau, friction_ff, StepInfo(f_vir, dc, wc)
 
+    def _capped(self, jacobian: np.ndarray, omega: np.ndarray) -> np.ndarray:
+        """Return the model's joint speeds with its task speed within max_model_speed."""
+        cap = self.gains.max_model_speed
+        if not cap.any():
+            return omega
+        limit = np.where(cap > 0.0, cap, np.inf)
+        speed = jacobian @ omega
+        if (np.abs(speed) <= limit).all():
+            return omega
+        return np.linalg.solve(jacobian, np.clip(speed, -limit, limit))
+
     def cartesian_inertia(self, q: np.ndarray) -> np.ndarray:
         """Apparent task-space inertia of the model, (J H^-1 J^T)^-1."""
         jacobian = self.model.jacobian(q)
@@ -201,4 +223,5 @@ def default_gains(**overrides) -> AdmittanceGains:
     return AdmittanceGains.create(k_vir=values['k_vir'], b_vir=values['b_vir'],
                                   kp=values['nac_kp'], kv=values['nac_kv'],
                                   max_distance=values['max_distance'],
-                                  max_wrench=values['max_wrench'])
+                                  max_wrench=values['max_wrench'],
+                                  max_model_speed=values['max_model_speed'])

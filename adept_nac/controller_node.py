@@ -28,7 +28,8 @@ from adept_common.ros.node import (accept, describe, diagnostic_status, publish_
                                    refuse, run_node, STOP_GIVE_UP_S, wall_timer)
 from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_PUB_QOS
 from adept_common.stamp_sync import StampSync
-from adept_nac.admittance import AdmittanceGains, DEFAULT_ADMITTANCE, ForceOverride
+from adept_nac.admittance import (AdmittanceGains, DEFAULT_ADMITTANCE, default_gains,
+                                  ForceOverride)
 from adept_nac.control import (ControlConfigError, DEFAULT_PD, IdentifiedParams, PdGains,
                                RawSettings)
 from adept_nac.cycle import ControllerCycle, MODES
@@ -127,10 +128,7 @@ class ControllerNode(Node):
     def _admittance_from(self, overrides: dict) -> AdmittanceGains:
         values = {name: overrides.get(name, self.get_parameter(name).value)
                   for name in ADMITTANCE_PARAMETERS}
-        return AdmittanceGains.create(k_vir=values['k_vir'], b_vir=values['b_vir'],
-                                      kp=values['nac_kp'], kv=values['nac_kv'],
-                                      max_distance=values['max_distance'],
-                                      max_wrench=values['max_wrench'])
+        return default_gains(**values)
 
     def _raw_from(self, overrides: dict) -> RawSettings:
         values = {field: overrides.get(name, self.get_parameter(name).value)

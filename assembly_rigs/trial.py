@@ -18,8 +18,7 @@ import numpy as np
 from adept_common.params import ParamError
 from adept_common.robot import HOME_Q
 from adept_common.timebase import ns_to_seconds, seconds_to_ns
-from adept_nac.admittance import (AdmittanceGains, DEFAULT_ADMITTANCE, default_gains,
-                                  ForceOverride)
+from adept_nac.admittance import AdmittanceGains, default_gains, ForceOverride
 from adept_sim.world import WorldError
 from assembly_rigs.closed_loop import ClosedLoop
 from assembly_supervisor.runner import SupervisorCore
@@ -136,11 +135,7 @@ def run_offline(task: str, seed: int, values: dict = None, *, noise: bool = True
 
 def gains_from_settings(settings: dict) -> AdmittanceGains:
     """Return the AdmittanceGains nac_controller builds from these parameter values."""
-    values = dict(DEFAULT_ADMITTANCE, **settings)
-    return AdmittanceGains.create(k_vir=values['k_vir'], b_vir=values['b_vir'],
-                                  kp=values['nac_kp'], kv=values['nac_kv'],
-                                  max_distance=values['max_distance'],
-                                  max_wrench=values['max_wrench'])
+    return default_gains(**settings)
 
 
 def _apply(actions, loop: ClosedLoop, core: SupervisorCore) -> None:

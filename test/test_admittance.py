@@ -26,6 +26,8 @@ GOOD = dict(k_vir=[2000.0, 2000.0, 3000.0, 5.0], b_vir=[150.0, 150.0, 370.0, 0.4
     ({'b_vir': [1.0, 1.0, -0.1, 1.0]}, 'b_vir must be positive semidefinite'),
     ({'kp': [1.0, 1.0, float('inf'), 1.0]}, 'kp must be finite'),
     ({'max_wrench': [1.0, 1.0, 0.0, 1.0]}, 'max_wrench must be positive'),
+    ({'max_model_speed': [0.03, -0.03, 0.0, 0.0]}, 'max_model_speed must be >= 0'),
+    ({'max_model_speed': [0.03, 0.03, 0.0]}, 'max_model_speed needs 4 values'),
 ])
 def test_bad_gains_are_refused(change, message):
     with pytest.raises(ControlConfigError, match=message):
@@ -76,3 +78,33 @@ def test_safety_clamps_distance_and_wrench(model, ident):
                                    ForceOverride.none())
     assert info.distance_clamped and info.wrench_clamped
     assert info.f_vir[0] == pytest.approx(15.0)        # 2000 N/m * 10 mm clamped to 15 N
+
+
+@pytest.mark.parametrize('cap', [0.0, 0.03])
+def test_the_model_speed_cap_holds_a_released_pull_to_its_speed(model, ident, cap):
+    """The attractor 20 mm off, the model held by the environment, then let go (seed 7014).
+
+    With no cap (0, the default) the model runs through the stored pull at several times
+    the 30 mm/s; capped, its task speed stays at 30 mm/s along y and it still arrives.
+    """
+    controller = make(model, ident, max_distance=[0.02, 0.02, 0.05, 0.5],
+                      max_wrench=[40.0, 40.0, 150.0, 4.0], max_model_speed=[cap, cap, 0, 0])
+    controller.reset(Q)
+    pose = model.forward_kinematics(Q)
+    target = pose + np.array([0.0, 0.02, 0.0, 0.0])
+    held = np.array([0.0, -40.0, 0.0, 0.0])          # the rim's push balances the pull
+    for _ in range(200):
+        controller.update(Q, np.zeros(4), target, np.zeros(4), held, ForceOverride.none())
+    assert np.abs(model.jacobian(controller.theta) @ controller.omega).max() < 0.005
+    fastest = 0.0
+    for _ in range(1500):
+        controller.update(Q, np.zeros(4), target, np.zeros(4), np.zeros(4),
+                          ForceOverride.none())
+        speed = model.jacobian(controller.theta) @ controller.omega
+        fastest = max(fastest, abs(float(speed[1])))
+    reached = model.forward_kinematics(controller.theta)[1] - pose[1]
+    if cap:
+        assert fastest <= cap + 1e-9
+    else:
+        assert fastest > 2 * 0.03
+    assert reached == pytest.approx(0.02, abs=0.002)

@@ -113,6 +113,12 @@ def test_admittance_gains_and_modes_are_validated_and_applied_between_cycles(nod
     pending = node.cycle.pending_admittance
     assert pending is not None
     assert list(np.diag(pending.k_vir)) == [1000.0, 1000.0, 2000.0, 4.0]
+    assert list(pending.max_model_speed) == [0.0] * 4          # the default: no cap
+    assert refused(node, 'max_model_speed', [0.03, -0.03, 0.0, 0.0]) == \
+        'max_model_speed must be >= 0.0'
+    assert node.set_parameters([Parameter('max_model_speed', value=[0.03, 0.03, 0.0, 0.0])])[
+        0].successful
+    assert list(node.cycle.pending_admittance.max_model_speed) == [0.03, 0.03, 0.0, 0.0]
 
 
 def joint_bytes(stamp_ns, q):
