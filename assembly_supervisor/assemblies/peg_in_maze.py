@@ -370,12 +370,16 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             # key there and come down to search that way in full (seed 7008).
             probed.remove(-sign)
             full.append(-sign)
-            ctx.memory['backtracks'] += 1
-            ctx.memory['depth'] = depth - 1
-            ctx.memory['plan'] = 'turn_and_return'
             ctx.memory['reason'] = ''
-            return 'RAISE'
+            return backtrack(ctx, depth)
         return target
+
+    def backtrack(ctx, depth):
+        """Back up level with the C layer above depth's DS layer, to turn there and return."""
+        ctx.memory['backtracks'] += 1
+        ctx.memory['depth'] = depth - 1
+        ctx.memory['plan'] = 'turn_and_return'
+        return 'RAISE'
 
     def direction(sign):
         return '+x' if sign > 0 else '-x'
@@ -445,10 +449,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             ctx.memory['backtracks'] += 1
             return 'IDENTIFY'
         if above == 'C':                          # back up level with it, then turn
-            ctx.memory['backtracks'] += 1
-            ctx.memory['depth'] = depth - 1
-            ctx.memory['plan'] = 'turn_and_return'
-            return 'RAISE'
+            return backtrack(ctx, depth)
         return decide_above(ctx, depth - 1, above)
 
     def after_identified(ctx):
