@@ -17,10 +17,11 @@ import numpy as np
 import pytest
 
 from adept_common.params import ParamError
+from adept_nac.admittance import AdmittanceController, default_gains, ForceOverride
 from adept_sim.fixtures.peg_in_maze import oracle, parse_configuration
 from assembly_supervisor.assemblies.layers import PegKnowledge
-from assembly_supervisor.assemblies.peg_in_maze import (maze_automaton, maze_figures,
-                                                        MazeParams)
+from assembly_supervisor.assemblies.peg_in_maze import (controller_settings, maze_automaton,
+                                                        maze_figures, MazeParams)
 from assembly_supervisor.assembly import AssemblyRun
 from assembly_supervisor.automaton import Command, Context, Sense
 from assembly_supervisor.behaviours import Turn
@@ -396,7 +397,38 @@ def test_the_automaton_is_built_from_the_layout_never_the_configuration():
     (dict(identify_lift_m=0.003), 'inside its 11 mm layer'),
     (dict(search_force_n=150.0), 'at most 100 N'),
     (dict(turn_rate_rad_s=-1.0), 'positive number'),
+    (dict(xy_max_speed_m_s=-0.03), 'xy_max_speed_m_s must be >= 0'),
+    (dict(xy_max_speed_m_s=5.0), 'xy_max_speed_m_s must be at most'),
 ])
 def test_parameters_are_validated(values, message):
     with pytest.raises(ParamError, match=message):
         MazeParams.create(**values)
+
+
+@pytest.mark.parametrize('speed', [0.0, 0.03, 0.05])
+def test_the_maze_gains_hold_a_peg_released_from_a_rim_to_its_speed(model, ident, speed):
+    """Held against a rim by the 40 N pull of its capped attractor, then free (seed 7014).
+
+    With the maze's gains (controller_settings) the NAC model's x-y speed stays within
+    xy_max_speed_m_s; with 0 (no cap) it ran at more than twice 30 mm/s into the next rim.
+    """
+    params = MazeParams.create(xy_max_speed_m_s=speed)
+    controller = AdmittanceController(model, ident, default_gains(**controller_settings(params)),
+                                      dt_s=DT, mode='nac')
+    q = np.array([0.3, math.pi / 2, -0.1, 0.2])
+    controller.reset(q)
+    pose = model.forward_kinematics(q)
+    target = pose + np.array([0.03, 0.03, 0.0, 0.0])          # beyond the 20 mm cap
+    held = np.array([-params.xy_max_force_n, -params.xy_max_force_n, 0.0, 0.0])
+    for _ in range(300):
+        controller.update(q, np.zeros(4), target, np.zeros(4), held, ForceOverride.none())
+    fastest = 0.0
+    for _ in range(1500):
+        controller.update(q, np.zeros(4), target, np.zeros(4), np.zeros(4),
+                          ForceOverride.none())
+        velocity = model.jacobian(controller.theta) @ controller.omega
+        fastest = max(fastest, float(np.abs(velocity[:2]).max()))
+    if speed:       # capped with the Jacobian of the step before: 0.1% for its change
+        assert fastest <= speed * 1.001
+    else:
+        assert fastest > 2 * 0.03
