@@ -432,3 +432,24 @@ def test_the_maze_gains_hold_a_peg_released_from_a_rim_to_its_speed(model, ident
         assert fastest <= speed * 1.001
     else:
         assert fastest > 2 * 0.03
+
+
+@pytest.mark.parametrize('clearance, full_searches', [(0.0015, 1), (0.003, 0)])
+def test_no_hole_below_a_c_layer_either_way_is_searched_in_full_first(
+        clearance, full_searches):
+    # Layer 2 (SS-) refuses the key along +x; its hole and those below lie 5 mm off layer
+    # 1's. With 1.5 mm of clearance the 6 mm spirals pass it by both ways: the run would
+    # fail "no hole found on layer 2 with the key either way" (seed 5027, the hole beyond
+    # one spiral's reach). Each way not yet searched in full is, first the way the key
+    # points (-x): at 3 mm it finds the hole. With 3 mm of clearance the plain -x search
+    # finds it, and nothing is searched in full.
+    holes = {layer: (-0.005, 0.0) for layer in range(2, 7)}
+    run, records = run_maze('C,SS-,C,DS,SS-,C', spiral_pitch_m=0.006,
+                            full_search_pitch_m=0.003,
+                            peg_options=dict(clearance=clearance, holes=holes, tilt=False))
+    result = run.result()
+    assert result['outcome'] == 'assembled', result
+    assert result['figures']['full_searches'] == full_searches
+    assert result['figures']['turns'] == 1
+    exhausted = [r.event for r in records].count('search exhausted')
+    assert exhausted == 1 + full_searches        # +x, then -x when it missed

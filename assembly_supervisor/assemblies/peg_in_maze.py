@@ -344,7 +344,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         the peg off the hole). Before giving up (NO_SOLUTION, FAILED) the direction a probe
         ended is searched in full, with no probe: the thesis' search, from its centre, at
         full_search_pitch_m; with the key turned (in a C layer), or back through a DS layer
-        from the C layer above it, when the probe was the other way's.
+        from the C layer above it, when the probe was the other way's. Before a run fails
+        for no hole below a C layer either way, each way not yet searched in full is.
         """
         if target not in ('NO_SOLUTION', 'FAILED'):
             return target
@@ -361,17 +362,10 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             return 'MOVE'
         if -sign in probed and here == 'C':         # turn back, search that way in full
             probed.remove(-sign)
-            full.append(-sign)
-            ctx.memory['plan'] = None
-            ctx.memory['reason'] = ''
-            return 'TURN'
+            return turn_to_search_in_full(ctx, full, -sign)
         if sign in probed:                          # this way again, in full from its centre
             probed.remove(sign)
-            full.append(sign)
-            if ctx.memory['search'] is not None:
-                ctx.memory['search']['s'] = 0.0
-            ctx.memory['reason'] = ''
-            return 'SEARCH'
+            return search_in_full(ctx, full, sign)
         if -sign in probed and here == 'DS' and layer_type(ctx, depth - 1) == 'C':
             # The other way rested on a probe too: back up to the C layer above, turn the
             # key there and come down to search that way in full (seed 7008).
@@ -379,7 +373,29 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             full.append(-sign)
             ctx.memory['reason'] = ''
             return backtrack(ctx, depth)
+        if target == 'FAILED' and here == 'C' and depth >= 1:
+            # No hole below a C layer either way: each way is searched in full before the
+            # run fails (seed 5027: the hole below lay beyond one spiral's reach).
+            if sign not in full:
+                return search_in_full(ctx, full, sign)
+            if -sign not in full:
+                return turn_to_search_in_full(ctx, full, -sign)
         return target
+
+    def search_in_full(ctx, full, sign):
+        """Search again with the key this way, in full from the search's centre."""
+        full.append(sign)
+        if ctx.memory['search'] is not None:
+            ctx.memory['search']['s'] = 0.0
+        ctx.memory['reason'] = ''
+        return 'SEARCH'
+
+    def turn_to_search_in_full(ctx, full, sign):
+        """Turn the key (in a C layer) to point `sign`, then search that way in full."""
+        full.append(sign)
+        ctx.memory['plan'] = None
+        ctx.memory['reason'] = ''
+        return 'TURN'
 
     def backtrack(ctx, depth):
         """Back up level with the C layer above depth's DS layer, to turn there and return."""
