@@ -439,8 +439,8 @@ def test_no_hole_below_a_c_layer_either_way_is_searched_in_full_first(
         clearance, full_searches):
     # Layer 2 (SS-) refuses the key along +x; its hole and those below lie 5 mm off layer
     # 1's. With 1.5 mm of clearance the 6 mm spirals pass it by both ways: the run would
-    # fail "no hole found on layer 2 with the key either way" (seed 5027, the hole beyond
-    # one spiral's reach). Each way not yet searched in full is, first the way the key
+    # fail "no hole found on layer 2 with the key either way" (as seed 5027 and, with the
+    # speed cap, 7011 did). Each way not yet searched in full is, first the way the key
     # points (-x): at 3 mm it finds the hole. With 3 mm of clearance the plain -x search
     # finds it, and nothing is searched in full.
     holes = {layer: (-0.005, 0.0) for layer in range(2, 7)}

@@ -375,7 +375,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             return backtrack(ctx, depth)
         if target == 'FAILED' and here == 'C' and depth >= 1:
             # No hole below a C layer either way: each way is searched in full before the
-            # run fails (seed 5027: the hole below lay beyond one spiral's reach).
+            # run fails (a 6 mm spiral can pass a hole by; it did not mend seed 5027, whose
+            # hole lay beyond the reach of either spiral).
             if sign not in full:
                 return search_in_full(ctx, full, sign)
             if -sign not in full:
