@@ -16,7 +16,7 @@ from std_srvs.srv import SetBool, Trigger
 from adept_common.resources import share_file
 from adept_common.robot import RobotModel
 from adept_common.ros.messages import arm_values, set_header, set_yaw, stamp_to_ns
-from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_QOS
+from adept_common.ros.qos import COMPLETE_READER_QOS, LATCHED_QOS, LOCKSTEP_QOS
 
 
 class GraphClient(Node):
@@ -32,7 +32,7 @@ class GraphClient(Node):
         self.command_pub = self.create_publisher(JointState, '/joint_commands', LOCKSTEP_QOS)
         if lockstep_topics:          # 1 kHz each: a load on the graph, leave out if unused
             self.create_subscription(JointState, '/joint_states', self._on_joints,
-                                     LOCKSTEP_QOS)
+                                     COMPLETE_READER_QOS)     # recorded: none may be lost
             self.create_subscription(WrenchStamped, '/ft_sensor/wrench', self._on_wrench,
                                      LOCKSTEP_QOS)
         self.create_subscription(DiagnosticArray, '/diagnostics', self._on_diagnostics, 50)

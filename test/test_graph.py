@@ -5,6 +5,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -62,8 +63,10 @@ nac_controller:
         client = make_client(domain)      # one rclpy context per domain: closed below
         client.record = True
         try:
-            assert wait_for(lambda: client.stamp_ns is not None and client.stamp_ns > END_NS,
+            assert wait_for(lambda: client.stamp_ns is not None and client.stamp_ns > 1.0e9,
                             client, TIMEOUT_S)
+            time.sleep(0.3)     # the reader stalls while the graph steps: it must catch up
+            assert wait_for(lambda: client.stamp_ns > END_NS, client, TIMEOUT_S)
             # a miss (no command in time) changes the run: determinism needs none
             assert wait_for(lambda: '/adept_sim' in client.diagnostics, client, TIMEOUT_S)
             assert client.diagnostics['/adept_sim']['misses'] == '0'
