@@ -399,7 +399,6 @@ def test_the_automaton_is_built_from_the_layout_never_the_configuration():
     (dict(turn_rate_rad_s=-1.0), 'positive number'),
     (dict(xy_max_speed_m_s=-0.03), 'xy_max_speed_m_s must be >= 0'),
     (dict(xy_max_speed_m_s=5.0), 'xy_max_speed_m_s must be at most'),
-    (dict(last_search_range_m=0.03), 'last_search_range_m must not be below search_range_m'),
 ])
 def test_parameters_are_validated(values, message):
     with pytest.raises(ParamError, match=message):
@@ -454,23 +453,3 @@ def test_no_hole_below_a_c_layer_either_way_is_searched_in_full_first(
     assert result['figures']['turns'] == 1
     exhausted = [r.event for r in records].count('search exhausted')
     assert exhausted == 1 + full_searches        # +x, then -x when it missed
-
-
-@pytest.mark.parametrize('last_range, outcome', [(0.025, 'assembled'), (0.01, 'failed')])
-def test_before_failing_below_a_c_layer_each_way_is_searched_out_to_the_last_range(
-        last_range, outcome):
-    # The holes below layer 1 lie 20 mm off its hole: beyond the 10 mm of every search but
-    # the last ones (as layer 2's hole of seed 5027 lay beyond the peg's reach with the
-    # layer above in a corner). The key points -x when both ways have run out: that way is
-    # searched in full out to last_search_range_m first, and finds the hole within 25 mm.
-    holes = {layer: (0.020, 0.0) for layer in range(2, 7)}
-    run, records = run_maze('C,SS-,C,DS,SS-,C', last_search_range_m=last_range,
-                            peg_options=dict(holes=holes, tilt=False))
-    result = run.result()
-    assert result['outcome'] == outcome, result
-    figures = result['figures']
-    if outcome == 'assembled':
-        assert figures['last_searches'] == 1 and figures['turns'] == 1
-    else:          # both ways out to 10 mm again, then the run fails
-        assert figures['last_searches'] == 2
-        assert result['reason'] == 'no hole found on layer 2 with the key either way'

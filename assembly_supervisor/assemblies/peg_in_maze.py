@@ -74,12 +74,6 @@ class MazeParams(AssemblyParams):
     full_search_pitch_m: float = param(0.003, 'the pitch of a search in full, which confirms '
                                        'a give-up resting on a probe (m): with no probe, '
                                        'the spiral alone must put the key into a slot')
-    last_search_range_m: float = param(0.060, 'the radius of the searches in full made '
-                                       'before a run fails for no hole below a C layer '
-                                       'either way (m): a layer above in a corner is '
-                                       'dragged across by the peg, which lags its path by '
-                                       'up to xy_max_distance_m (seed 5027: a hole 42 mm '
-                                       'off, not reached within 45)')
     spiral_speed_m_s: float = param(0.021, 'speed along the spiral (m/s)')
     search_yaw_amplitude_rad: float = param(math.radians(4.0), 'rotational search: the yaw '
                                             "sweep's half width around the key direction")
@@ -156,8 +150,6 @@ class MazeParams(AssemblyParams):
             raise ParamError('identify_range_rad must be below pi (a half turn)')
         if self.ss_max_width_rad >= self.identify_range_rad:
             raise ParamError('ss_max_width_rad must be below identify_range_rad')
-        if self.last_search_range_m < self.search_range_m:
-            raise ParamError('last_search_range_m must not be below search_range_m')
         if self.identify_lift_m >= LAYER_THICKNESS_M - 0.009:
             raise ParamError('identify_lift_m must keep the 9 mm key inside its 11 mm layer')
 
@@ -216,11 +208,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         return key_sign(ctx) in ctx.memory['full'].get(ctx.memory['depth'], ())
 
     def search_path(ctx):
-        if not in_full(ctx):
-            return SpiralPath(p.spiral_pitch_m, p.search_range_m)
-        last = key_sign(ctx) in ctx.memory['last'].get(ctx.memory['depth'], ())
-        return SpiralPath(p.full_search_pitch_m,
-                          p.last_search_range_m if last else p.search_range_m)
+        pitch = p.full_search_pitch_m if in_full(ctx) else p.spiral_pitch_m
+        return SpiralPath(pitch, p.search_range_m)
 
     def swept_spiral(path_for, memory_key):
         return YawSweptSearch(path_for, yaw_for=key_yaw,
@@ -277,7 +266,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         ctx.memory.update(depth=0, key_yaw=0.0, search=None, types={}, tried={}, landed={},
                           identifications=[], turns=0, backtracks=0, false_events=0,
                           plan=None, identifying=None, reason='', bearing_at={}, probes=0,
-                          probed={}, full={}, last={}, entered={}, corrections=[],
+                          probed={}, full={}, entered={}, corrections=[],
                           reidentified=[])
 
     def key_bearing(ctx):
@@ -356,8 +345,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         ended is searched in full, with no probe: the thesis' search, from its centre, at
         full_search_pitch_m; with the key turned (in a C layer), or back through a DS layer
         from the C layer above it, when the probe was the other way's. Before a run fails
-        for no hole below a C layer either way, each way is searched in full once more, out
-        to last_search_range_m.
+        for no hole below a C layer either way, each way not yet searched in full is.
         """
         if target not in ('NO_SOLUTION', 'FAILED'):
             return target
@@ -386,16 +374,12 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             ctx.memory['reason'] = ''
             return backtrack(ctx, depth)
         if target == 'FAILED' and here == 'C' and depth >= 1:
-            # No hole below a C layer either way: each way is searched in full, and wider,
-            # before the run fails. A 6 mm spiral can pass a hole by; and where the layer
-            # above lies in a corner, the peg must drag it across to a far hole while it
-            # lags its path (seed 5027 with the speed cap: 42 mm off, 6.4 mm short).
-            last = ctx.memory['last'].setdefault(depth, [])
-            if sign not in last:
-                last.append(sign)
+            # No hole below a C layer either way: each way is searched in full before the
+            # run fails (a 6 mm spiral can pass a hole by; it did not mend seed 5027, whose
+            # hole lay beyond the reach of either spiral).
+            if sign not in full:
                 return search_in_full(ctx, full, sign)
-            if -sign not in last:
-                last.append(-sign)
+            if -sign not in full:
                 return turn_to_search_in_full(ctx, full, -sign)
         return target
 
@@ -657,7 +641,6 @@ def maze_figures(automaton: Automaton) -> dict:
             'false_events_recovered': int(memory.get('false_events', 0)),
             'probes': int(memory.get('probes', 0)),
             'full_searches': sum(len(signs) for signs in memory.get('full', {}).values()),
-            'last_searches': sum(len(signs) for signs in memory.get('last', {}).values()),
             'corrections': list(memory.get('corrections', [])),
             'search_time_s': round(automaton.time_in.get('SEARCH', 0.0), 3),
             'identify_time_s': round(automaton.time_in.get('IDENTIFY', 0.0), 3)}
