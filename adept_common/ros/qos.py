@@ -13,13 +13,11 @@ LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
 LOCKSTEP_PUB_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                               reliability=ReliabilityPolicy.RELIABLE,
                               durability=DurabilityPolicy.VOLATILE)
-# A reader outside the loop that must get every sample (a test's recorder, a plot): a
-# second of backlog at 1 kHz, as the publishers keep. With the loop's depth of 10 a reader
-# that stalls for 10 ms loses samples: a reliable reader acknowledges what its history holds,
-# and KEEP_LAST overwrites what it has not taken yet.
-COMPLETE_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                                 reliability=ReliabilityPolicy.RELIABLE,
-                                 durability=DurabilityPolicy.VOLATILE)
+# A reader outside the loop that must get every sample (a test's recorder, a plot) keeps
+# the publishers' second of backlog. With the loop's depth of 10 a reader that stalls for
+# 10 ms loses samples: a reliable reader acknowledges what its history holds, and KEEP_LAST
+# overwrites what it has not taken yet.
+COMPLETE_READER_QOS = LOCKSTEP_PUB_QOS
 # Latched state and descriptions (/scene/task, /assembly/state, /nac/mode): the last one
 # reaches late subscribers.
 LATCHED_QOS = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL)
