@@ -453,3 +453,27 @@ def test_no_hole_below_a_c_layer_either_way_is_searched_in_full_first(
     assert result['figures']['turns'] == 1
     exhausted = [r.event for r in records].count('search exhausted')
     assert exhausted == 1 + full_searches        # +x, then -x when it missed
+
+
+@pytest.mark.parametrize('false_bearing', [True, False])
+def test_a_false_probe_below_a_c_layer_searches_the_way_the_key_points_in_full_first(
+        false_bearing):
+    # Layer 2 (SS-) refuses +x; its hole and those below lie 5 mm off where the peg lands on
+    # it. A false bearing 4 mm the other way ends +x's probe "key blocked" there; the -x
+    # search from that point (6 mm of range) cannot reach the hole, 8-9 mm off. That point
+    # was false: -x is searched in full from where the peg landed, with no turn back to +x,
+    # whose search in full pushed layer 2 out of reach (seed 5027); the old order failed
+    # here, its searches in full both from the false point. Without the false bearing the
+    # probe is true (the key over the hole) and the -x search from it finds the hole.
+    holes = {layer: (-0.005, 0.0) for layer in range(2, 7)}
+    options = dict(clearance=0.0015, holes=holes)
+    if false_bearing:
+        options['false_bearing'] = ((0.004, 0.0), 0.0015)
+    run, records = run_maze('C,SS-,C,DS,SS-,C', bearing_time_s=0.01, probe_radius_m=0.002,
+                            search_range_m=0.006, spiral_pitch_m=0.002,
+                            full_search_pitch_m=0.002, peg_options=options)
+    result = run.result()
+    assert result['outcome'] == 'assembled', result
+    assert result['figures']['turns'] == 1
+    assert result['figures']['full_searches'] == (1 if false_bearing else 0)
+    assert 'key blocked over a hole' in [r.event for r in records]

@@ -345,7 +345,9 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         ended is searched in full, with no probe: the thesis' search, from its centre, at
         full_search_pitch_m; with the key turned (in a C layer), or back through a DS layer
         from the C layer above it, when the probe was the other way's. Before a run fails
-        for no hole below a C layer either way, each way not yet searched in full is.
+        for no hole below a C layer either way, each way not yet searched in full is, the
+        way the key points first; where the other way rested on a probe, from where the peg
+        landed (the probe's point is false then).
         """
         if target not in ('NO_SOLUTION', 'FAILED'):
             return target
@@ -360,9 +362,15 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             full.append(sign)
             ctx.memory['reason'] = ''
             return 'MOVE'
-        if -sign in probed and here == 'C':         # turn back, search that way in full
+        if -sign in probed and here == 'C':
+            # This way, searched from where the other way's probe ended, found no hole: the
+            # probe's point was false. So this way is searched in full first, from where
+            # the peg landed, with no turn; the probed way after it. (Turning back first
+            # searched the wrong way in full, which pushed layer 2 out of reach: seed 5027.)
             probed.remove(-sign)
-            return turn_to_search_in_full(ctx, full, -sign)
+            ctx.memory['bearing_at'].pop(depth, None)
+            ctx.memory['search'] = None
+            return search_in_full(ctx, full, sign)
         if sign in probed:                          # this way again, in full from its centre
             probed.remove(sign)
             return search_in_full(ctx, full, sign)
@@ -375,8 +383,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             return backtrack(ctx, depth)
         if target == 'FAILED' and here == 'C' and depth >= 1:
             # No hole below a C layer either way: each way is searched in full before the
-            # run fails (a 6 mm spiral can pass a hole by; it did not mend seed 5027, whose
-            # hole lay beyond the reach of either spiral).
+            # run fails (a 6 mm spiral can pass a hole by).
             if sign not in full:
                 return search_in_full(ctx, full, sign)
             if -sign not in full:
