@@ -53,7 +53,7 @@ class KinematicMaze:
         self.loose = loose                  # (layer, t): it lets the key turn freely until t
         self.holes = holes or {}            # layer -> (x, y): where it differs from `hole`
         self.tilt = tilt                    # False: a sensor without tilt moments
-        self.false_bearing = false_bearing  # ((x, y), r): the key seems to bear there
+        self.false_bearing = false_bearing  # ((x, y), r[, way]): the key seems to bear there
         self.hole = np.array(hole, float)
         self.clearance = clearance
         self.tops = [TOP - i * THICKNESS for i in range(len(self.layers))]
@@ -99,8 +99,9 @@ class KinematicMaze:
 
     def bearing(self, key_only: bool) -> bool:
         if self.false_bearing is not None:
-            (x, y), r = self.false_bearing
-            key_only = key_only or np.hypot(self.xyz[0] - x, self.xyz[1] - y) <= r
+            (x, y), r, *way = self.false_bearing    # way: only with the key along +1/-1 x
+            if not way or math.cos(self.yaw) * way[0] > 0:
+                key_only = key_only or np.hypot(self.xyz[0] - x, self.xyz[1] - y) <= r
         return self.tilt and key_only
 
     def step(self, t: float, command: Command) -> Sense:
@@ -459,8 +460,9 @@ def test_no_hole_below_a_c_layer_either_way_is_searched_in_full_first(
 def test_a_false_probe_below_a_c_layer_searches_the_way_the_key_points_in_full_first(
         false_bearing):
     # Layer 2 (SS-) refuses +x; its hole and those below lie 5 mm off where the peg lands on
-    # it. A false bearing 4 mm the other way ends +x's probe "key blocked" there; the -x
-    # search from that point (6 mm of range) cannot reach the hole, 8-9 mm off. That point
+    # it. A false bearing 4 mm the other way (with the key along +x: a key's tip on a rim)
+    # ends +x's probe "key blocked" there; the -x search from that point (6 mm of range)
+    # cannot reach the hole, 8-9 mm off, and runs out. That point
     # was false: -x is searched in full from where the peg landed, with no turn back to +x,
     # whose search in full pushed layer 2 out of reach (seed 5027); the old order failed
     # here, its searches in full both from the false point. Without the false bearing the
@@ -468,7 +470,7 @@ def test_a_false_probe_below_a_c_layer_searches_the_way_the_key_points_in_full_f
     holes = {layer: (-0.005, 0.0) for layer in range(2, 7)}
     options = dict(clearance=0.0015, holes=holes)
     if false_bearing:
-        options['false_bearing'] = ((0.004, 0.0), 0.0015)
+        options['false_bearing'] = ((0.004, 0.0), 0.0015, +1)
     run, records = run_maze('C,SS-,C,DS,SS-,C', bearing_time_s=0.01, probe_radius_m=0.002,
                             search_range_m=0.006, spiral_pitch_m=0.002,
                             full_search_pitch_m=0.002, peg_options=options)
@@ -476,4 +478,21 @@ def test_a_false_probe_below_a_c_layer_searches_the_way_the_key_points_in_full_f
     assert result['outcome'] == 'assembled', result
     assert result['figures']['turns'] == 1
     assert result['figures']['full_searches'] == (1 if false_bearing else 0)
-    assert 'key blocked over a hole' in [r.event for r in records]
+    assert [r.event for r in records].count('key blocked over a hole') == 1
+
+
+def test_both_ways_probed_below_a_c_layer_turn_back_first():
+    # Layer 2 (SS+) takes +x; its hole and those below lie 5 mm off where the peg lands. A
+    # false bearing 4 mm the other way ends +x's probe "key blocked"; the key turns, the -x
+    # search from there reaches the hole, whose slot refuses -x: a true probe. Both ways
+    # rested on a probe: +x, the older one, is searched in full first (turned back), and the
+    # peg goes through. The other order searched -x in full twice first (seed 7119 failed
+    # so: the wrong way's searches pushed layer 2 out of reach).
+    holes = {layer: (-0.005, 0.0) for layer in range(2, 7)}
+    run, records = run_maze('C,SS+,C,SS-,DS,C', bearing_time_s=0.01, probe_radius_m=0.002,
+                            peg_options=dict(holes=holes, false_bearing=((0.004, 0.0), 0.0015)))
+    result = run.result()
+    events = [r.event for r in records]
+    assert result['outcome'] == 'assembled', result
+    assert events.count('key blocked over a hole') >= 2
+    assert result['figures']['full_searches'] == 1

@@ -345,9 +345,10 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         ended is searched in full, with no probe: the thesis' search, from its centre, at
         full_search_pitch_m; with the key turned (in a C layer), or back through a DS layer
         from the C layer above it, when the probe was the other way's. Before a run fails
-        for no hole below a C layer either way, each way not yet searched in full is, the
-        way the key points first; where the other way rested on a probe, from where the peg
-        landed (the probe's point is false then).
+        for no hole below a C layer either way, each way not yet searched in full is: where
+        the other way rested on a probe and this way's search ran out, this way first, from
+        where the peg landed (the probe's point was false); where both rested on probes, the
+        other way first.
         """
         if target not in ('NO_SOLUTION', 'FAILED'):
             return target
@@ -362,15 +363,21 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             full.append(sign)
             ctx.memory['reason'] = ''
             return 'MOVE'
-        if -sign in probed and here == 'C':
-            # This way, searched from where the other way's probe ended, found no hole: the
-            # probe's point was false. So this way is searched in full first, from where
-            # the peg landed, with no turn; the probed way after it. (Turning back first
-            # searched the wrong way in full, which pushed layer 2 out of reach: seed 5027.)
+        if -sign in probed and here == 'C' and sign not in probed:
+            # This way, searched from where the other way's probe ended, ran out with no
+            # hole: the probe's point was false. So this way is searched in full first,
+            # from where the peg landed, with no turn; the probed way after it. (Turning
+            # back first searched the wrong way in full, which pushed layer 2 out of reach:
+            # seed 5027.)
             probed.remove(-sign)
             ctx.memory['bearing_at'].pop(depth, None)
             ctx.memory['search'] = None
             return search_in_full(ctx, full, sign)
+        if -sign in probed and here == 'C':
+            # Both ways ended in a probe: this way's refusal has the latest evidence, so the
+            # other way is searched in full first (seed 7119 failed the other order).
+            probed.remove(-sign)
+            return turn_to_search_in_full(ctx, full, -sign)
         if sign in probed:                          # this way again, in full from its centre
             probed.remove(sign)
             return search_in_full(ctx, full, sign)
