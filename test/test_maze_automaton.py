@@ -47,10 +47,15 @@ class KinematicMaze:
 
     def __init__(self, configuration: str, *, hole=(0.0, 0.0), clearance=0.003,
                  tilt: bool = True, false_bearing=None, holes: dict = None,
-                 loose=None, ss_half=SS_HALF, ds_half=DS_HALF) -> None:
+                 loose=None, ss_half=SS_HALF, ds_half=DS_HALF, false_stop=None,
+                 refuse=None) -> None:
         self.layers = parse_configuration(configuration)
         self.ss_half, self.ds_half = ss_half, ds_half   # the key's play either side
         self.loose = loose                  # (layer, t): it lets the key turn freely until t
+        self.false_stop = false_stop        # (layer, yaw): a C layer stops the key turning
+        self.stopped = False                # below yaw, once: a brush of its rim
+        self.refuse = refuse                # (layer, way, t): refuses the key along +1/-1
+        self.t = 0.0                        # x until t, though it takes it (a stuck peg)
         self.holes = holes or {}            # layer -> (x, y): where it differs from `hole`
         self.tilt = tilt                    # False: a sensor without tilt moments
         self.false_bearing = false_bearing  # ((x, y), r[, way]): the key seems to bear there
@@ -81,6 +86,9 @@ class KinematicMaze:
         return base - half, base + half
 
     def admits(self, layer: int, yaw: float) -> bool:
+        if self.refuse is not None and layer == self.refuse[0] and self.t < self.refuse[2] \
+                and math.cos(yaw) * self.refuse[1] > 0:
+            return False
         kind = self.layers[layer - 1]
         if kind.kind == 'C':
             return True
@@ -105,10 +113,17 @@ class KinematicMaze:
         return self.tilt and key_only
 
     def step(self, t: float, command: Command) -> Sense:
+        self.t = t
         self.xyz[:2] = command.pose[:2]
         layer = self.key_layer()
         loose = self.loose is not None and layer == self.loose[0] and t < self.loose[1]
         window = None if loose else self.yaw_window(layer, self.yaw)
+        if self.false_stop is not None and window is None and layer == self.false_stop[0]:
+            self.stopped = self.stopped or self.yaw <= self.false_stop[1] + 1e-3
+            if not (self.stopped and self.yaw > 0.0):
+                window = (self.false_stop[1], math.inf)
+            else:
+                self.false_stop = None              # felt once, then gone
         target = min(max(float(command.pose[3]), YAW_REACH[0]), YAW_REACH[1])  # J4's limit
         self.yaw = target if window is None else min(max(target, window[0]), window[1])
         mz = -K_YAW * (target - self.yaw)
@@ -382,6 +397,25 @@ def test_a_layer_read_as_c_whose_stop_blocks_the_turn_is_identified_again():
     assert result['figures']['turns'] == 0
 
 
+@pytest.mark.parametrize('stop_deg', [-30.0, -95.0])
+def test_a_false_stop_in_a_c_layer_is_identified_c_within_the_timeout(stop_deg):
+    # The thesis' case at the default identification rate; layer 3 (C) stops the key once,
+    # clockwise at stop_deg: counter-clockwise from there past the range, "one stop only: C",
+    # back to the key's direction. From -95 deg that takes 23 s of turning: seed 7110's run
+    # failed "timeout: 20 s in IDENTIFY" when the state had move_timeout_s (20 s) for it.
+    run, records = run_maze('C,SS+,C,DS,SS-,C', identify_rate_rad_s=0.3,
+                            peg_options=dict(false_stop=(3, math.radians(stop_deg))))
+    result = run.result()
+    assert result['outcome'] == 'assembled', result
+    assert result['figures']['layers_identified'] == {'3': 'C', '4': 'DS'}
+    events = [r.event for r in records]
+    assert events.count('one stop only: C') == 1
+    if stop_deg < -90:
+        start = [r.time for r in records if r.target == 'IDENTIFY/level'][-1]
+        end = [r.time for r in records if r.event == 'identified'][-1]
+        assert end - start > 20.0
+
+
 def test_the_automaton_is_built_from_the_layout_never_the_configuration():
     from types import SimpleNamespace
     from adept_sim.fixtures.peg_in_maze import maze_task
@@ -481,18 +515,43 @@ def test_a_false_probe_below_a_c_layer_searches_the_way_the_key_points_in_full_f
     assert [r.event for r in records].count('key blocked over a hole') == 1
 
 
-def test_both_ways_probed_below_a_c_layer_turn_back_first():
-    # Layer 2 (SS+) takes +x; its hole and those below lie 5 mm off where the peg lands. A
-    # false bearing 4 mm the other way ends +x's probe "key blocked"; the key turns, the -x
-    # search from there reaches the hole, whose slot refuses -x: a true probe. Both ways
-    # rested on a probe: +x, the older one, is searched in full first (turned back), and the
-    # peg goes through. The other order searched -x in full twice first (seed 7119 failed
-    # so: the wrong way's searches pushed layer 2 out of reach).
+def test_both_ways_probed_below_a_c_layer_search_the_later_way_in_full_first():
+    # Layer 2 (SS-) refuses +x: the +x probe ends "key blocked", truly; the key turns in
+    # layer 1 (C) and the -x search from there ends in a probe too, falsely: layer 2 holds
+    # the key off until that probe has ended (as seed 5018's stack did). -x, the later way,
+    # is searched in full first, from where the peg landed, with no turn, and the peg goes
+    # through. The other order turned back and searched +x in full first: on 5018 the
+    # wrong way's search pushed layer 5 out of reach, and the run failed.
+    holes = {layer: (-0.005, 0.0) for layer in range(2, 7)}
+    values = dict(bearing_time_s=0.01, probe_radius_m=0.002)
+    options = dict(holes=holes, refuse=(2, -1, math.inf))
+    _, records = run_maze('C,SS-,C,DS,SS-,C', peg_options=options, **values)
+    blocked = [r.time for r in records if r.event == 'key blocked over a hole']
+    assert len(blocked) >= 2
+    options['refuse'] = (2, -1, blocked[1] + 1e-3)
+    run, records = run_maze('C,SS-,C,DS,SS-,C', peg_options=options, **values)
+    result = run.result()
+    assert result['outcome'] == 'assembled', result
+    events = [r.event for r in records]
+    assert events.count('key blocked over a hole') == 2
+    assert result['figures']['full_searches'] == 1
+    assert result['figures']['turns'] == 1             # no turn back to +x
+
+
+def test_both_ways_probed_below_a_c_layer_the_first_probe_false_searches_both_in_full():
+    # Layer 2 (SS+) takes +x. A false bearing 4 mm the other way ends +x's probe "key
+    # blocked"; the key turns, the -x search from there reaches the hole, whose slot refuses
+    # -x: a true probe. -x is searched in full first (from where the peg landed, once: its
+    # probe is covered by it), then the key turns and +x is searched in full: through.
     holes = {layer: (-0.005, 0.0) for layer in range(2, 7)}
     run, records = run_maze('C,SS+,C,SS-,DS,C', bearing_time_s=0.01, probe_radius_m=0.002,
                             peg_options=dict(holes=holes, false_bearing=((0.004, 0.0), 0.0015)))
     result = run.result()
-    events = [r.event for r in records]
     assert result['outcome'] == 'assembled', result
-    assert events.count('key blocked over a hole') >= 2
-    assert result['figures']['full_searches'] == 1
+    at_2 = [r for r in records if r.values.get('depth') == 1]
+    blocked = [k for k, r in enumerate(at_2) if r.event == 'key blocked over a hole']
+    assert len(blocked) == 2
+    after = [(r.event, r.values['key_yaw_deg']) for r in at_2[blocked[1] + 1:]]
+    assert after[:3] == [('search exhausted', 180.0), ('turned around', 180.0),
+                         ('found hole', 0.0)]
+    assert result['figures']['full_searches'] == 2     # -x, then +x

@@ -346,9 +346,9 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         full_search_pitch_m; with the key turned (in a C layer), or back through a DS layer
         from the C layer above it, when the probe was the other way's. Before a run fails
         for no hole below a C layer either way, each way not yet searched in full is: where
-        the other way rested on a probe and this way's search ran out, this way first, from
-        where the peg landed (the probe's point was false); where both rested on probes, the
-        other way first.
+        the other way rested on a probe, this way first, from where the peg landed, and
+        the probed way after it (its probe's point was false where this way's search ran
+        out; where this way ended in a probe too, one of the two was false).
         """
         if target not in ('NO_SOLUTION', 'FAILED'):
             return target
@@ -363,21 +363,20 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             full.append(sign)
             ctx.memory['reason'] = ''
             return 'MOVE'
-        if -sign in probed and here == 'C' and sign not in probed:
+        if -sign in probed and here == 'C':
             # This way, searched from where the other way's probe ended, ran out with no
-            # hole: the probe's point was false. So this way is searched in full first,
-            # from where the peg landed, with no turn; the probed way after it. (Turning
-            # back first searched the wrong way in full, which pushed layer 2 out of reach:
-            # seed 5027.)
+            # hole (the probe's point was false), or ended in a probe of its own (one of
+            # the two was false). This way is searched in full first, from where the peg
+            # landed, with no turn; the probed way after it. Turning back first searched
+            # the wrong way in full, which pushed the layer below out of reach: seed 5027
+            # (this way's search ran out) and seed 5018 (this way's probe was the false
+            # one). One search in full covers this way's probe too.
             probed.remove(-sign)
+            if sign in probed:
+                probed.remove(sign)
             ctx.memory['bearing_at'].pop(depth, None)
             ctx.memory['search'] = None
             return search_in_full(ctx, full, sign)
-        if -sign in probed and here == 'C':
-            # Both ways ended in a probe: this way's refusal has the latest evidence, so the
-            # other way is searched in full first (seed 7119 failed the other order).
-            probed.remove(-sign)
-            return turn_to_search_in_full(ctx, full, -sign)
         if sign in probed:                          # this way again, in full from its centre
             probed.remove(sign)
             return search_in_full(ctx, full, sign)
@@ -635,7 +634,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         State('RAISE', raise_up, timeout_s=p.move_timeout_s, transitions=[
             on_status('arrived', ('TURN',), event='level with the layer above',
                       values=values)]),
-        State('IDENTIFY', timeout_s=p.move_timeout_s, substates=identify_states),
+        State('IDENTIFY', timeout_s=identify_timeout_s(p), substates=identify_states),
         State('ACCEPT', outcome='assembled'),
         State('NO_SOLUTION', outcome='no_solution'),
         State('FAILED', outcome='failed'),
@@ -658,6 +657,18 @@ def maze_figures(automaton: Automaton) -> dict:
             'corrections': list(memory.get('corrections', [])),
             'search_time_s': round(automaton.time_in.get('SEARCH', 0.0), 3),
             'identify_time_s': round(automaton.time_in.get('IDENTIFY', 0.0), 3)}
+
+
+def identify_timeout_s(p: MazeParams) -> float:
+    """Return how long one layer identification may take before the run fails (s).
+
+    The longest one: the level move (within move_timeout_s), a false stop at the end of the
+    clockwise turn (one range), counter-clockwise from there to the range the other way
+    (two) and back to the key's direction (one): four ranges at identify_rate_rad_s. At
+    move_timeout_s alone (20 s) an identification of a C layer with a false stop about 75 deg
+    ran out in its turn back (seed 7110, 2026-12-22).
+    """
+    return p.move_timeout_s + 4.0 * p.identify_range_rad / p.identify_rate_rad_s
 
 
 def controller_settings(params: MazeParams) -> dict:
