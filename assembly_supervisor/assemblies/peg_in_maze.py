@@ -99,14 +99,14 @@ class MazeParams(AssemblyParams):
     turn_shifts: int = param(6, 'at most this many shifts per turn', low=1, high=50)
     xy_max_force_n: float = param(40.0, 'the x-y virtual force at most this (N): a key caught '
                                   'in a slot with the stack against a wall is not forced')
-    xy_max_speed_m_s: float = param(0.0, 'the NAC model at most this fast along x and y '
-                                    '(m/s; 0, the default: no cap): a peg held against a '
-                                    'rim and released does not run through the stored pull '
-                                    'into the next rim', low=0.0)
+    xy_max_speed_m_s: float = param(0.03, 'the NAC model at most this fast along x and y '
+                                    '(m/s; 0: no cap): a peg held against a rim and '
+                                    'released does not run through the stored pull into '
+                                    'the next rim', low=0.0)
     bearing_lever_m: float = param(0.030, 'a search probes where the press acts on the key '
                                    'alone: the centre of pressure this far out along the '
                                    'key (m; the key spans 25.5-34.5 mm) ...')
-    bearing_width_m: float = param(0.0045, '... within this of its axis (m; a key on the '
+    bearing_width_m: float = param(0.007, '... within this of its axis (m; a key on the '
                                    'ledge beside an SS slot bears 5-6 mm off it) ...')
     bearing_time_s: float = param(0.05, '... for this long (s; crossing the hole at the '
                                   'spiral speed, the key bore alone 30-60 ms at a time)')
@@ -679,8 +679,8 @@ def controller_settings(params: MazeParams) -> dict:
     (with the defaults, 0.05 m and 100 N, a stack against the container walls with the key
     in a slot tripped the break-away: 271 N for a step). xy_max_speed_m_s, when set, caps
     the model's speed: released from a rim at the 20 mm cap, it ran at 60-80 mm/s into the
-    next rim (476 N of contact normal, the break-away tripped; seed 7014). Off by default:
-    at 30 mm/s the bench's verdicts were 47/48 (5027 failed), against 48/48 without it.
+    next rim (476 N of contact normal, the break-away tripped; seed 7014). 30 mm/s by
+    default, with bearing_width_m 7 mm (the README's peg-in-maze figures).
     """
     d, f, v = params.xy_max_distance_m, params.xy_max_force_n, params.xy_max_speed_m_s
     return settings_with(max_distance=[d, d, 0.05, 0.5], max_wrench=[f, f, 150.0, 4.0],
