@@ -52,10 +52,13 @@ class KinematicMaze:
         self.layers = parse_configuration(configuration)
         self.ss_half, self.ds_half = ss_half, ds_half   # the key's play either side
         self.loose = loose                  # (layer, t): it lets the key turn freely until t
-        self.false_stop = false_stop        # (layer, yaw): a C layer stops the key turning
-        self.stopped = False                # below yaw, once: a brush of its rim
-        self.refuse = refuse                # (layer, way, t): refuses the key along +1/-1
-        self.t = 0.0                        # x until t, though it takes it (a stuck peg)
+        # (layer, yaw): a C layer stops the key turning below yaw, once (a brush of its rim)
+        self.false_stop = false_stop
+        self.stopped = False                # the false stop has been felt
+        # (layer, way, t): the layer refuses the key along +1/-1 x until t, though it takes
+        # it (a stack that holds the peg off)
+        self.refuse = refuse
+        self.t = 0.0                        # the time of the last step
         self.holes = holes or {}            # layer -> (x, y): where it differs from `hole`
         self.tilt = tilt                    # False: a sensor without tilt moments
         self.false_bearing = false_bearing  # ((x, y), r[, way]): the key seems to bear there
