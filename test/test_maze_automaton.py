@@ -437,6 +437,8 @@ def test_the_automaton_is_built_from_the_layout_never_the_configuration():
     (dict(turn_rate_rad_s=-1.0), 'positive number'),
     (dict(xy_max_speed_m_s=-0.03), 'xy_max_speed_m_s must be >= 0'),
     (dict(xy_max_speed_m_s=5.0), 'xy_max_speed_m_s must be at most'),
+    (dict(staged_radius_m=-0.01), 'staged_radius_m must be >= 0'),
+    (dict(staged_radius_m=float('nan')), 'staged_radius_m must be finite'),
 ])
 def test_parameters_are_validated(values, message):
     with pytest.raises(ParamError, match=message):
@@ -558,3 +560,58 @@ def test_both_ways_probed_below_a_c_layer_the_first_probe_false_searches_both_in
     assert after[:3] == [('search exhausted', 180.0), ('turned around', 180.0),
                          ('found hole', 0.0)]
     assert result['figures']['full_searches'] == 2     # -x, then +x
+
+
+def staged_maze(staged_radius_m: float, refuse=None):
+    # Layer 2 (SS+) takes +x; its hole and those below lie 14 mm off where the peg lands on
+    # it. A false bearing 2 mm the other way ends +x's probe "key blocked"; the key turns,
+    # and the -x search from there reaches the hole, whose slot refuses -x: a true probe.
+    holes = {layer: (-0.014, 0.0) for layer in range(2, 7)}
+    options = dict(holes=holes, false_bearing=((0.002, 0.0), 0.0015, +1), refuse=refuse)
+    run, records = run_maze('C,SS+,C,SS-,DS,C', bearing_time_s=0.01, probe_radius_m=0.002,
+                            search_range_m=0.02, full_search_pitch_m=0.002,
+                            staged_radius_m=staged_radius_m, peg_options=options)
+    at_2 = [r for r in records if r.values.get('depth') == 1]
+    blocked = [k for k, r in enumerate(at_2) if r.event == 'key blocked over a hole']
+    assert len(blocked) == 2
+    later = at_2[blocked[1] + 1:]
+    after = [(r.event, r.values['key_yaw_deg']) for r in later
+             if r.event in ('search exhausted', 'turned around', 'found hole')]
+    return run.result(), after, [r.time for r in later if r.event == 'search exhausted']
+
+
+@pytest.mark.parametrize('staged_radius_m', [0.008, 0.0])
+def test_both_ways_probed_below_a_c_layer_are_searched_in_full_by_stages(staged_radius_m):
+    # Which probe was false nothing tells. Staged (8 mm): -x, the later way, in full to 8 mm,
+    # then the key turns and +x to 8 mm; then +x on to the range, from where it stopped,
+    # with no turn: the hole, 11-17 mm off, takes the key. Unstaged (0): -x in full to the
+    # range, then +x. On the plant a whole wrong-way search can push the layer below away
+    # (seed 5005); the staged one turns to the other way after a quarter of the area.
+    result, after, _ = staged_maze(staged_radius_m)
+    assert result['outcome'] == 'assembled', result
+    if staged_radius_m:
+        assert after[:4] == [('search exhausted', 180.0), ('turned around', 180.0),
+                             ('search exhausted', 0.0), ('found hole', 0.0)]
+        assert result['figures']['staged_searches'] == 1
+    else:
+        assert after[:3] == [('search exhausted', 180.0), ('turned around', 180.0),
+                             ('found hole', 0.0)]
+        assert result['figures']['staged_searches'] == 0
+    assert result['figures']['full_searches'] == 2
+
+
+def test_a_staged_search_in_full_that_finds_nothing_fails_after_both_ways_in_full():
+    # As above, but layer 2 refuses +x too: each way to 8 mm, +x on to the range, the key
+    # turned, -x on to the range from where it stopped; then the run fails, naming the layer.
+    result, after, exhausted = staged_maze(0.008, refuse=(2, +1, math.inf))
+    assert result['outcome'] == 'failed', result
+    assert 'no hole found on layer 2 with the key either way' in result['reason']
+    assert after == [('search exhausted', 180.0), ('turned around', 180.0),
+                     ('search exhausted', 0.0), ('search exhausted', 0.0),
+                     ('turned around', 0.0), ('search exhausted', 180.0)]
+    assert result['figures']['staged_searches'] == 1
+    # The second stage goes on where the first stopped: the spiral's arc from 8 to 20 mm
+    # (about 17.6 s at 30 mm/s and a 2 mm pitch), not the whole (20.9 s) again.
+    whole_s = math.pi * 0.02 ** 2 / 0.002 / FAST['spiral_speed_m_s']
+    assert exhausted[2] - exhausted[1] < 0.9 * whole_s
+    assert exhausted[3] - exhausted[2] < 0.9 * whole_s + 3.0        # a turn of ~2 s

@@ -113,6 +113,10 @@ class MazeParams(AssemblyParams):
     probe_radius_m: float = param(0.006, 'the probe: a spiral this wide around where the key '
                                   'bore; no hole in it -> the key is blocked over the hole')
     probe_pitch_m: float = param(0.0015, "the probe spiral's pitch (m)")
+    staged_radius_m: float = param(0.0225, 'where both ways ended in probes below a C layer '
+                                   '(one of them false), each way is searched in full to '
+                                   'this radius first, then on to search_range_m (m; 0: '
+                                   'one way in full, then the other)', low=0.0)
     move_timeout_s: float = 20.0
     search_timeout_s: float = 300.0
     total_timeout_s: float = 1200.0
@@ -194,6 +198,11 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             # at most, so every reachable point lies within search_range_m of it.
             depth = ctx.memory['depth']
             landed = ctx.memory['landed'].setdefault(depth, tuple(ctx.sense.pose[:2]))
+            staged = ctx.memory['staged'].get(depth)
+            if staged is not None and key_sign(ctx) in staged['stopped']:
+                # This way's staged search in full, on from where it stopped.
+                ctx.memory['search'] = dict(staged['stopped'][key_sign(ctx)])
+                return search.current_point(ctx)
             # Where the key bore over the hole at this depth (the key the other way now).
             centre = knowledge.first_hole if depth == 0 else \
                 ctx.memory['bearing_at'].get(depth, landed)
@@ -208,8 +217,11 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         return key_sign(ctx) in ctx.memory['full'].get(ctx.memory['depth'], ())
 
     def search_path(ctx):
-        pitch = p.full_search_pitch_m if in_full(ctx) else p.spiral_pitch_m
-        return SpiralPath(pitch, p.search_range_m)
+        if not in_full(ctx):
+            return SpiralPath(p.spiral_pitch_m, p.search_range_m)
+        staged = ctx.memory['staged'].get(ctx.memory['depth'])
+        radius = p.search_range_m if staged is None else staged['radius']
+        return SpiralPath(p.full_search_pitch_m, radius)
 
     def swept_spiral(path_for, memory_key):
         return YawSweptSearch(path_for, yaw_for=key_yaw,
@@ -267,7 +279,7 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
                           identifications=[], turns=0, backtracks=0, false_events=0,
                           plan=None, identifying=None, reason='', bearing_at={}, probes=0,
                           probed={}, full={}, entered={}, corrections=[],
-                          reidentified=[])
+                          reidentified=[], staged={}, staged_searches=0)
 
     def key_bearing(ctx):
         """Tell whether the key alone bore the press for bearing_time_s (beyond the thesis).
@@ -315,6 +327,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
     def on_contact(ctx):
         depth = depth_of(ctx.z)
         if depth > ctx.memory['depth']:
+            for passed in range(ctx.memory['depth'], depth):
+                ctx.memory['staged'].pop(passed, None)
             for layer in range(ctx.memory['depth'] + 1, depth + 1):   # the key went through
                 signs = ctx.memory['entered'].setdefault(layer, [])
                 if key_sign(ctx) not in signs:
@@ -348,7 +362,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         for no hole below a C layer either way, each way not yet searched in full is: where
         the other way rested on a probe, this way first, from where the peg landed, and
         the probed way after it (its probe's point was false where this way's search ran
-        out; where this way ended in a probe too, one of the two was false).
+        out); where this way ended in a probe too, one of the two was false, and both ways
+        are searched in full by stages (next_stage).
         """
         if target not in ('NO_SOLUTION', 'FAILED'):
             return target
@@ -356,6 +371,9 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
         full = ctx.memory['full'].setdefault(depth, [])
         sign = key_sign(ctx)
         here = layer_type(ctx, depth)
+        staged = ctx.memory['staged'].get(depth)
+        if staged is not None and depth == ctx.memory['depth']:
+            return next_stage(ctx, staged, full, sign, target)
         if depth != ctx.memory['depth']:            # level with the layer above: go back down
             if sign not in probed:
                 return target
@@ -370,12 +388,20 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
             # landed, with no turn; the probed way after it. Turning back first searched
             # the wrong way in full, which pushed the layer below out of reach: seed 5027
             # (this way's search ran out) and seed 5018 (this way's probe was the false
-            # one). One search in full covers this way's probe too.
+            # one). One search in full covers this way's probe too. Where both ways ended
+            # in probes, nothing tells the false one: both ways are searched in full to
+            # staged_radius_m first, this way first (next_stage).
+            both = sign in probed
             probed.remove(-sign)
-            if sign in probed:
+            if both:
                 probed.remove(sign)
             ctx.memory['bearing_at'].pop(depth, None)
             ctx.memory['search'] = None
+            if both and p.staged_radius_m > 0:
+                ctx.memory['staged'][depth] = {
+                    'radius': min(p.staged_radius_m, p.search_range_m), 'reached': {},
+                    'stopped': {}}
+                ctx.memory['staged_searches'] += 1
             return search_in_full(ctx, full, sign)
         if sign in probed:                          # this way again, in full from its centre
             probed.remove(sign)
@@ -396,6 +422,29 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
                 return turn_to_search_in_full(ctx, full, -sign)
         return target
 
+    def next_stage(ctx, staged, full, sign, target):
+        """Return the next state of a staged search in full, this way's ring ended.
+
+        Beyond the thesis. Where both ways ended in probes below a C layer, one probe was
+        false and nothing tells which (the probes' points and the hole lie 10-30 mm apart
+        either way). One way searched in full first (about 100 s at the full pitch) can push
+        the layer below out of reach before the other is tried: seed 5005 with the later way
+        first, seed 5018 with the other. So each way is searched in full to
+        staged_radius_m (about a quarter of the area, 20 s), the other way after a turn;
+        then each on to search_range_m, where it stopped (this way first, without a turn).
+        """
+        radius = staged['radius']
+        staged['reached'][sign] = radius
+        staged['stopped'][sign] = dict(ctx.memory['search'])
+        if staged['reached'].get(-sign, 0.0) < radius:
+            return turn_to_search_in_full(ctx, full, -sign)
+        if radius < p.search_range_m:
+            staged['radius'] = p.search_range_m
+            ctx.memory['reason'] = ''
+            return 'SEARCH'
+        del ctx.memory['staged'][ctx.memory['depth']]
+        return target
+
     def search_in_full(ctx, full, sign):
         """Search again with the key this way, in full from the search's centre."""
         full.append(sign)
@@ -406,7 +455,8 @@ def maze_automaton(knowledge: PegKnowledge, params: MazeParams) -> Automaton:
 
     def turn_to_search_in_full(ctx, full, sign):
         """Turn the key (in a C layer) to point `sign`, then search that way in full."""
-        full.append(sign)
+        if sign not in full:
+            full.append(sign)
         ctx.memory['plan'] = None
         ctx.memory['reason'] = ''
         return 'TURN'
@@ -654,6 +704,7 @@ def maze_figures(automaton: Automaton) -> dict:
             'false_events_recovered': int(memory.get('false_events', 0)),
             'probes': int(memory.get('probes', 0)),
             'full_searches': sum(len(signs) for signs in memory.get('full', {}).values()),
+            'staged_searches': int(memory.get('staged_searches', 0)),
             'corrections': list(memory.get('corrections', [])),
             'search_time_s': round(automaton.time_in.get('SEARCH', 0.0), 3),
             'identify_time_s': round(automaton.time_in.get('IDENTIFY', 0.0), 3)}
