@@ -22,7 +22,7 @@ from adept_common.resources import resolve
 from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.intra_process import lockstep_publisher, lockstep_subscription
-from adept_common.ros.messages import (all_finite, arm_values, decode_wrench,
+from adept_common.ros.messages import (all_finite, arm_values, decode_wrench, finite_array,
                                        parse_joint_state, stamp_to_ns, yaw_of)
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S, wall_timer)
@@ -237,7 +237,7 @@ class ControllerNode(Node):
             return
         stamp_ns, wrench, frame = decoded
         self.sensor_tared = frame != UNTARED_FRAME
-        if np.isfinite(wrench).all():
+        if finite_array(wrench):
             self.last_wrench = wrench[[0, 1, 2, 5]].copy()
         else:
             self._reject('non-finite wrench (the last valid one is held)')

@@ -36,7 +36,7 @@ from adept_common.resources import resolve
 from adept_common.robot import HOME_Q, JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
 from adept_common.ros.intra_process import lockstep_publisher, lockstep_subscription
-from adept_common.ros.messages import arm_values, joint_order, stamp_to_ns
+from adept_common.ros.messages import arm_values, finite_array, joint_order, stamp_to_ns
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S)
 from adept_common.ros.params import declare_param_set, param_set_values
@@ -293,7 +293,7 @@ class SimNode(Node):
 
     def _on_command(self, data: bytes) -> None:
         fast = self.command_layout.decode(data)
-        if fast is not None and np.isfinite(fast[1]['effort']).all():
+        if fast is not None and finite_array(fast[1]['effort']):
             stamp, command = fast[0], fast[1]['effort'].copy()
         else:                           # another layout, or bad: the full check with reasons
             checked = self._validate(data)

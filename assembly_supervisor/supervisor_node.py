@@ -34,7 +34,8 @@ from adept_common.resources import resolve
 from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.intra_process import lockstep_subscription
-from adept_common.ros.messages import decode_wrench, parse_joint_state, set_header, set_yaw
+from adept_common.ros.messages import (decode_wrench, finite_array, parse_joint_state,
+                                       set_header, set_yaw)
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_REASON_ENV, wall_timer)
 from adept_common.ros.params import declare_param_set, param_set_values
@@ -146,7 +147,7 @@ class SupervisorNode(Node):
             return
         stamp_ns, wrench, frame = decoded
         self.core.sensor_tared = frame != UNTARED_FRAME
-        if np.isfinite(wrench).all():
+        if finite_array(wrench):
             self.sync.put('wrench', stamp_ns, wrench)
 
     # --- services ----------------------------------------------------------------------

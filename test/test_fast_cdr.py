@@ -3,6 +3,7 @@
 import math
 
 from geometry_msgs.msg import WrenchStamped
+from hypothesis import given, strategies as st
 import numpy as np
 import pytest
 from rclpy.serialization import deserialize_message, serialize_message
@@ -10,6 +11,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from adept_common.ros.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
+from adept_common.ros.messages import finite_array, parse_joint_state, parse_wrench
 
 pytestmark = pytest.mark.unit
 
@@ -63,3 +65,53 @@ def test_wrench_and_clock_round_trip():
     assert wrench_stamped_layout('base_link').decode(serialize_message(msg)) is None
     clock = deserialize_message(clock_layout().encode(STAMP_NS), Clock)
     assert (clock.clock.sec, clock.clock.nanosec) == (12, 345_678_901)
+
+
+def test_encoded_bytes_are_decoded_once_for_layouts_of_the_same_template():
+    sender = joint_state_layout(NAMES, position=4, velocity=4, effort=4)
+    reader = joint_state_layout(NAMES, position=4, velocity=4, effort=4)   # another node's
+    data = sender.encode(STAMP_NS, position=[1.0, 2.0, 3.0, 4.0], velocity=np.zeros(4),
+                         effort=np.arange(4.0))
+    first = reader.decode(data)
+    second = reader.decode(data)
+    assert first[0] == second[0] == STAMP_NS
+    assert second[1]['position'] is first[1]['position']         # decoded once
+    second[1]['position'] = None                                  # a reader's own dict
+    np.testing.assert_array_equal(reader.decode(data)[1]['position'], [1.0, 2.0, 3.0, 4.0])
+    with pytest.raises(ValueError):
+        first[1]['effort'][0] = 1.0                               # read-only, shared
+    # the same bytes through the middleware (plain bytes) decode the same
+    stamp, blocks = reader.decode(bytes(data))
+    assert stamp == STAMP_NS and list(blocks['effort']) == [0.0, 1.0, 2.0, 3.0]
+    # a layout of another template still refuses them
+    assert joint_state_layout(NAMES, position=4, velocity=4, effort=0).decode(data) is None
+    assert joint_state_layout(('a', 'b', 'c', 'd'), position=4, velocity=4,
+                              effort=4).decode(data) is None
+
+
+def test_encode_refuses_blocks_of_the_wrong_size():
+    layout = joint_state_layout(NAMES, position=0, velocity=0, effort=4)
+    with pytest.raises(ValueError, match='effort: 4 doubles expected'):
+        layout.encode(STAMP_NS, effort=[1.0, 2.0, 3.0])
+    with pytest.raises(ValueError):
+        layout.encode(STAMP_NS, effort=np.zeros((2, 2)))
+
+
+@given(st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=12))
+def test_finite_array_agrees_with_numpy(values):
+    array = np.array(values, dtype=float)
+    assert finite_array(array) == bool(np.isfinite(array).all())
+    assert finite_array(array.reshape(1, -1)) == bool(np.isfinite(array).all())
+
+
+def test_parsed_messages_with_a_non_finite_value_are_refused():
+    layout = joint_state_layout(NAMES, position=4, velocity=4, effort=4)
+    good = layout.encode(STAMP_NS, position=np.zeros(4), velocity=np.zeros(4), effort=np.ones(4))
+    assert parse_joint_state(layout, good, ('position', 'velocity'))[0] == STAMP_NS
+    for bad in (math.nan, math.inf, -math.inf):
+        data = layout.encode(STAMP_NS, position=[0.0, bad, 0.0, 0.0], velocity=np.zeros(4),
+                             effort=np.ones(4))
+        assert parse_joint_state(layout, data, ('position', 'velocity')) is None
+        assert parse_joint_state(layout, data, ('velocity',)) is not None   # not asked for
+        wrench = wrench_stamped_layout('jr3_sensor')
+        assert parse_wrench(wrench, wrench.encode(STAMP_NS, wrench=[0.0] * 5 + [bad])) is None

@@ -7,6 +7,12 @@ counts, string lengths and characters, not the padding, which writers may leave 
 returns None when the message does not have the layout: the caller then deserializes it the
 normal way. In this rclpy, building and converting Python message objects costs more per
 lockstep step than the physics (bench/lockstep.py).
+
+Encoding joins the template's constant pieces with the stamp and each block's float64 bytes
+(numpy's tobytes, not one struct item per double: 0.6 against 3.7 us for a JointState). The
+bytes it returns are `Cdr`, which remembers its layout: in one process (the intra-process
+bus), the same message decoded by several subscribers is decoded once, and a layout with the
+same template skips the constant checks (the bytes are its own encoding).
 """
 
 from dataclasses import dataclass, field
@@ -55,6 +61,13 @@ class _Writer:
         return offset
 
 
+class Cdr(bytes):
+    """CDR bytes from FixedLayout.encode: remembers its layout and, once decoded, the values."""
+
+    layout = None
+    decoded = None
+
+
 class FixedLayout:
     """Encoder/decoder of one message layout: a stamp and named blocks of doubles."""
 
@@ -71,27 +84,58 @@ class FixedLayout:
         self.constants = tuple(runs)
         self.stamp_offset = stamp_offset
         self.blocks = dict(blocks)          # name -> (offset, count)
+        # The variable items in offset order, and the template's bytes before each of them.
+        items = sorted([(stamp_offset, _STAMP.size, None)]
+                       + [(offset, 8 * count, name) for name, (offset, count)
+                          in self.blocks.items() if count])
+        self._pieces, position = [], 0
+        for offset, size, name in items:
+            self._pieces.append((self.template[position:offset], name, size))
+            position = offset + size
+        self._tail = self.template[position:]
 
-    def encode(self, stamp_ns: int, **values) -> bytes:
+    def encode(self, stamp_ns: int, **values) -> Cdr:
         """Serialize a message with this stamp and these doubles (every block given)."""
-        buffer = bytearray(self.template)
-        _STAMP.pack_into(buffer, self.stamp_offset, *divmod(int(stamp_ns), NANOSECONDS))
-        for name, (offset, count) in self.blocks.items():
-            if count:
-                struct.pack_into(f'<{count}d', buffer, offset, *values[name])
-        return bytes(buffer)
+        parts = []
+        for constant, name, size in self._pieces:
+            parts.append(constant)
+            if name is None:
+                parts.append(_STAMP.pack(*divmod(int(stamp_ns), NANOSECONDS)))
+                continue
+            block = np.asarray(values[name], '<f8')
+            if block.nbytes != size or block.ndim != 1:
+                raise ValueError(f'{name}: {size // 8} doubles expected, got shape '
+                                 f'{block.shape}')
+            parts.append(block.tobytes())
+        parts.append(self._tail)
+        data = Cdr(b''.join(parts))
+        data.layout = self
+        return data
 
     def decode(self, data: bytes) -> Optional[tuple]:
-        """Return (stamp_ns, {block: float64 array}) if the message has this layout, else None."""
-        if len(data) < len(self.template):     # serializers may append a few spare bytes
-            return None
-        for offset, expected in self.constants:
-            if data[offset:offset + len(expected)] != expected:
+        """Return (stamp_ns, {block: float64 array}) if the message has this layout, else None.
+
+        The arrays are read-only views of the bytes; bytes from encode() are decoded once for
+        every layout with the same template (the intra-process bus's subscribers share them).
+        """
+        own = type(data) is Cdr and (data.layout is self
+                                     or data.layout.template == self.template)
+        if own:
+            if data.decoded is not None:
+                return data.decoded[0], dict(data.decoded[1])
+        else:
+            if len(data) < len(self.template):     # serializers may append a few spare bytes
                 return None
+            for offset, expected in self.constants:
+                if data[offset:offset + len(expected)] != expected:
+                    return None
         sec, nanosec = _STAMP.unpack_from(data, self.stamp_offset)
-        return sec * NANOSECONDS + nanosec, {
+        decoded = sec * NANOSECONDS + nanosec, {
             name: np.frombuffer(data, '<f8', count, offset)
             for name, (offset, count) in self.blocks.items()}
+        if own:
+            data.decoded = decoded[0], dict(decoded[1])
+        return decoded
 
 
 def _header(writer: _Writer, frame_id: str) -> int:

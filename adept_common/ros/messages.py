@@ -36,6 +36,15 @@ def all_finite(values) -> bool:
     return all(math.isfinite(v) for v in values)
 
 
+def finite_array(array: np.ndarray) -> bool:
+    """Whether every value of a float array is finite.
+
+    np.isfinite(array).all() costs about 2 us per call; on the lockstep messages' few doubles,
+    math.isfinite over tolist() is 0.3 us (the nodes check every message's values).
+    """
+    return all(map(math.isfinite, array.ravel().tolist()))
+
+
 def yaw_of(quaternion) -> float:
     """Rotation about z of an xyzw quaternion (the SCARA's only rotation)."""
     q = quaternion
@@ -62,7 +71,7 @@ def arm_values(names, values) -> Optional[np.ndarray]:
     if order is None or len(values) != len(JOINT_NAMES):
         return None
     array = np.asarray(values, dtype=float)[order]
-    return array if np.isfinite(array).all() else None
+    return array if finite_array(array) else None
 
 
 def parse_joint_state(layout: FixedLayout, data: bytes, fields: tuple) -> Optional[tuple]:
@@ -84,7 +93,7 @@ def parse_joint_state(layout: FixedLayout, data: bytes, fields: tuple) -> Option
         values = {name: arm_values(msg.name, getattr(msg, name)) for name in fields}
         if any(v is None for v in values.values()):
             return None
-    if not all(np.isfinite(v).all() for v in values.values()):
+    if not all(finite_array(v) for v in values.values()):
         return None
     return stamp_ns, values
 
@@ -111,6 +120,6 @@ def decode_wrench(layouts: dict, data: bytes) -> Optional[tuple]:
 def parse_wrench(layout: FixedLayout, data: bytes) -> Optional[tuple]:
     """Return (stamp_ns, force and torque) of a raw WrenchStamped, None if not finite."""
     decoded = decode_wrench({'': layout}, data)
-    if decoded is None or not np.isfinite(decoded[1]).all():
+    if decoded is None or not finite_array(decoded[1]):
         return None
     return decoded[0], decoded[1]
