@@ -94,7 +94,8 @@ def run(task: str = DEFAULT_TASK, *, seed: int = 0, values: dict = None,
         bag_dir: str = None) -> dict:
     """Bring the graph up, run one assembly, return its result (None: none came).
 
-    bag_dir: record the assembly there (bag_recorder in per-assembly mode).
+    bag_dir: record the assembly there (bag_recorder in per-assembly mode). The result gets
+    `assembly_wall_s`, the wall time from the start's answer to the result.
     """
     values = dict(values or {})
     validate(task, values)
@@ -112,7 +113,11 @@ def run(task: str = DEFAULT_TASK, *, seed: int = 0, values: dict = None,
                 before = set(complete_bags(bag_dir)) if bag_dir and os.path.isdir(bag_dir) \
                     else set()
                 print(start_assembly(client, f'/assembly/start_{task}', 120.0), flush=True)
+                started = time.monotonic()
                 result = wait_result(client, timeout_s)
+                if result is not None:
+                    # From the start's answer to the result: the configuring steps too.
+                    result['assembly_wall_s'] = round(time.monotonic() - started, 2)
                 if result is not None and bag_dir is not None:
                     # The recorder closes the assembly's file on the result: let it finish.
                     wait_bags(bag_dir, 1, client, 60.0, exclude=before)

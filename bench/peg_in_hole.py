@@ -10,7 +10,12 @@ corner, its hole at maximum eccentricity: the thesis found it in ~20 s).
 Each trial is one six-layer task drawn from its seed (0..N-1), run to its outcome with the
 supervisor's core on the closed loop without messaging (assembly_rigs.trial: world, JR3
 chain with seeded noise, the controller cycle, the node's command lead), two at a time.
---graph runs them through the real node graph instead (one at a time, slower).
+--graph runs them through the real node graph instead (one at a time, slower; with
+--single-process, bringup's single process), and each trial offline right after it: the
+steps per wall second of both (graph: the assembly's sim steps from the start's answer to the
+result, its configuring included; offline: the trial's loop) and their ratio (issue target:
+the graph at >= 80% of the offline loop). A graph trial is not the offline trial of its seed
+(its assembly starts after the graph has run a while, on the step the start lands on).
 Prints a table per trial and a summary, then one JSON line with the figures.
 """
 
@@ -26,22 +31,29 @@ from assembly_supervisor.spec import CONTROLLERS
 
 
 def trial(args: tuple) -> dict:
-    """Run one trial (seed, strategy, layers, graph) and return its result."""
-    seed, row, layers, graph, case = args
+    """Run one trial; args: seed, strategy:controller, layers, graph, case, single process."""
+    seed, row, layers, graph, case, single_process = args
     strategy, controller = row.split(':')
     task = peg_in_hole_task(seed, layers=layers, case=case)
     values = {'strategy': strategy, 'controller': controller, 'layers': layers, 'case': case}
+    from assembly_rigs.trial import run_offline
+    offline, _ = run_offline('peg_in_hole', seed, values)
+    offline_rate = steps_per_s(offline['end_time_s'], offline['wall_time_s'])
     if graph:
         import time
         from assembly_rigs import demo
         start = time.monotonic()
-        result = demo.run('peg_in_hole', seed=seed, values=values) or {
+        result = demo.run('peg_in_hole', seed=seed, values=values,
+                          single_process=single_process) or {
             'outcome': 'no result', 'success': False, 'total_time_s': float('nan'),
             'figures': {}}
         result['wall_time_s'] = round(time.monotonic() - start, 1)
+        result['steps_per_s'] = steps_per_s(result['total_time_s'],
+                                            result.get('assembly_wall_s', float('nan')))
+        result['offline_steps_per_s'] = offline_rate
     else:
-        from assembly_rigs.trial import run_offline
-        result, _ = run_offline('peg_in_hole', seed, values)
+        result = offline
+        result['steps_per_s'] = offline_rate
     eccentricities = task.eccentricities()
     worst = max(range(task.layers), key=lambda i: eccentricities[i])
     per_layer = result.get('figures', {}).get('search_time_per_layer_s', {})
@@ -50,6 +62,11 @@ def trial(args: tuple) -> dict:
     result['holes_mm'] = [round(d * 1e3) for d in task.hole_diameters]
     result['layer2_search_s'] = per_layer.get('2', 0.0)
     return result
+
+
+def steps_per_s(sim_s: float, wall_s: float) -> float:
+    """1 ms sim steps per wall second (nan without a wall time)."""
+    return round(1e3 * sim_s / wall_s, 1) if wall_s > 0.0 else float('nan')
 
 
 def summarise(results: list) -> dict:
@@ -70,7 +87,8 @@ def summarise(results: list) -> dict:
                                                           for r in results), 1),
             'outcomes': {o: sum(r['outcome'] == o for r in results)
                          for o in sorted({r['outcome'] for r in results})},
-            'wall_per_trial_s': round(statistics.mean(r['wall_time_s'] for r in results), 1)}
+            'wall_per_trial_s': round(statistics.mean(r['wall_time_s'] for r in results), 1),
+            'steps_per_s_median': round(statistics.median(r['steps_per_s'] for r in results))}
 
 
 def main(argv=None) -> None:
@@ -82,6 +100,8 @@ def main(argv=None) -> None:
                         help='strategy:controller pairs, comma-separated')
     parser.add_argument('--case', default='', choices=CASES)
     parser.add_argument('--graph', action='store_true', help='through the real node graph')
+    parser.add_argument('--single-process', action='store_true',
+                        help="with --graph: bringup's single process")
     parser.add_argument('--workers', type=int, default=2)
     args = parser.parse_args(argv)
     strategies = args.rows.split(',')
@@ -90,7 +110,10 @@ def main(argv=None) -> None:
         if strategy not in STRATEGIES or controller not in CONTROLLERS:
             parser.error(f'row {row!r}: strategy:controller, strategy one of '
                          f"{', '.join(STRATEGIES)}, controller one of {', '.join(CONTROLLERS)}")
-    jobs = [(seed, s, args.layers, args.graph, args.case) for s in strategies
+    if args.single_process and not args.graph:
+        parser.error('--single-process needs --graph')
+    jobs = [(seed, s, args.layers, args.graph, args.case, args.single_process)
+            for s in strategies
             for seed in range(args.trials)]
     if args.graph or args.workers == 1:
         results = [trial(job) for job in jobs]
@@ -98,16 +121,25 @@ def main(argv=None) -> None:
         with ProcessPoolExecutor(max_workers=args.workers) as pool:
             results = list(pool.map(trial, jobs))
     print(f"{'row':<14}{'seed':>5}  {'holes mm':<26}{'ecc mm':>7}{'outcome':>12}"
-          f"{'sim s':>8}{'BL s':>7}{'ecc s':>7}{'L2 s':>7}{'false':>6}{'wall s':>8}")
+          f"{'sim s':>8}{'BL s':>7}{'ecc s':>7}{'L2 s':>7}{'false':>6}{'wall s':>8}"
+          f"{'steps/s':>9}" + (f"{'offline':>9}{'ratio':>7}" if args.graph else ''))
     for job, r in zip(jobs, results):
         f = r.get('figures', {})
         print(f"{job[1]:<14}{job[0]:>5}  {str(r['holes_mm']):<26}"
               f"{r['max_eccentricity_mm']:>7.1f}{r['outcome']:>12}{r['total_time_s']:>8.1f}"
               f"{f.get('boundary_location_s', 0.0):>7.1f}"
               f"{r['search_at_max_eccentricity_s']:>7.1f}{r['layer2_search_s']:>7.1f}"
-              f"{f.get('false_events_recovered', 0):>6}{r['wall_time_s']:>8.1f}")
-    figures = {'mode': 'graph' if args.graph else 'offline', 'layers': args.layers,
-               'case': args.case}
+              f"{f.get('false_events_recovered', 0):>6}{r['wall_time_s']:>8.1f}"
+              f"{r['steps_per_s']:>9.0f}" + (
+                  f"{r['offline_steps_per_s']:>9.0f}"
+                  f"{r['steps_per_s'] / r['offline_steps_per_s']:>7.2f}" if args.graph else ''))
+    figures = {'mode': ('graph single process' if args.single_process else 'graph')
+               if args.graph else 'offline', 'layers': args.layers, 'case': args.case}
+    if args.graph:
+        ratios = [r['steps_per_s'] / r['offline_steps_per_s'] for r in results]
+        figures['graph_to_offline_rate'] = {
+            'median': round(statistics.median(ratios), 3), 'min': round(min(ratios), 3),
+            'max': round(max(ratios), 3), 'target': 0.8}
     targets = {'thesis': 140.0, 'improved': 60.0}
     print()
     print(f"{'row':<14}{'ok':>7}{'mean s':>8}{'sd s':>7}{'max s':>7}{'BL s':>7}{'L2 s':>7}"
@@ -127,6 +159,11 @@ def main(argv=None) -> None:
               f"{summary['layer2_search_mean_s']:>7.1f}"
               f"{'all, <= ' + str(int(target)) + ' s':>14}"
               f"{'yes' if summary['met'] else 'NO':>5}  {per_layer}")
+    if args.graph:
+        rate = figures['graph_to_offline_rate']
+        print(f"\n{figures['mode']} steps/s against the offline loop's, per trial: median "
+              f"{rate['median']:.2f} ({rate['min']:.2f}-{rate['max']:.2f}), target 0.80: "
+              f"{'met' if rate['median'] >= 0.8 else 'NOT met'}")
     print(json.dumps(figures))
     sys.stdout.flush()
 
