@@ -9,7 +9,7 @@ normal way. In this rclpy, building and converting Python message objects costs 
 lockstep step than the physics (bench/lockstep.py).
 
 Encoding joins the template's constant pieces with the stamp and each block's float64 bytes
-(numpy's tobytes, not one struct item per double: 0.6 against 3.7 us for a JointState). The
+(numpy's tobytes, not one struct item per double: 2.4 against 5.6 us for a JointState). The
 bytes it returns are `Cdr`, which remembers its layout: in one process (the intra-process
 bus), the same message decoded by several subscribers is decoded once, and a layout with the
 same template skips the constant checks (the bytes are its own encoding).

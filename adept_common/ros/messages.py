@@ -33,16 +33,16 @@ def set_header(msg, stamp_ns: int, frame_id: str = BASE_FRAME) -> None:
 
 def all_finite(values) -> bool:
     """Whether every value is a finite number."""
-    return all(math.isfinite(v) for v in values)
+    return all(map(math.isfinite, values))
 
 
 def finite_array(array: np.ndarray) -> bool:
     """Whether every value of a float array is finite.
 
     np.isfinite(array).all() costs about 2 us per call; on the lockstep messages' few doubles,
-    math.isfinite over tolist() is 0.3 us (the nodes check every message's values).
+    all_finite over tolist() is 0.3 us (the nodes check every message's values).
     """
-    return all(map(math.isfinite, array.ravel().tolist()))
+    return all_finite(array.ravel().tolist())
 
 
 def yaw_of(quaternion) -> float:
