@@ -11,7 +11,7 @@ Each trial is one six-layer task drawn from its seed (0..N-1), run to its outcom
 supervisor's core on the closed loop without messaging (assembly_rigs.trial: world, JR3
 chain with seeded noise, the controller cycle, the node's command lead), two at a time.
 --graph runs them through the real node graph instead (one at a time, slower; with
---single-process, bringup's single process), and each trial offline right after it: the
+--single-process, bringup's single process), each after the same trial offline: the
 steps per wall second of both (graph: the assembly's sim steps from the start's answer to the
 result, its configuring included; offline: the trial's loop) and their ratio (issue target:
 the graph at >= 80% of the offline loop). A graph trial is not the offline trial of its seed
@@ -22,6 +22,7 @@ Prints a table per trial and a summary, then one JSON line with the figures.
 import argparse
 from concurrent.futures import ProcessPoolExecutor
 import json
+import math
 import statistics
 import sys
 
@@ -69,6 +70,12 @@ def steps_per_s(sim_s: float, wall_s: float) -> float:
     return round(1e3 * sim_s / wall_s, 1) if wall_s > 0.0 else float('nan')
 
 
+def median_or_none(values) -> float:
+    """The median of the finite values (a graph trial without a result has none), or None."""
+    finite = [v for v in values if math.isfinite(v)]
+    return round(statistics.median(finite), 3) if finite else None
+
+
 def summarise(results: list) -> dict:
     """Successes, mean, sd, max of the sim time; mean boundary location and wall time."""
     times = [r['total_time_s'] for r in results if r['success']]
@@ -88,7 +95,7 @@ def summarise(results: list) -> dict:
             'outcomes': {o: sum(r['outcome'] == o for r in results)
                          for o in sorted({r['outcome'] for r in results})},
             'wall_per_trial_s': round(statistics.mean(r['wall_time_s'] for r in results), 1),
-            'steps_per_s_median': round(statistics.median(r['steps_per_s'] for r in results))}
+            'steps_per_s_median': median_or_none(r['steps_per_s'] for r in results)}
 
 
 def main(argv=None) -> None:
@@ -136,10 +143,12 @@ def main(argv=None) -> None:
     figures = {'mode': ('graph single process' if args.single_process else 'graph')
                if args.graph else 'offline', 'layers': args.layers, 'case': args.case}
     if args.graph:
-        ratios = [r['steps_per_s'] / r['offline_steps_per_s'] for r in results]
+        ratios = [r['steps_per_s'] / r['offline_steps_per_s'] for r in results
+                  if math.isfinite(r['steps_per_s'])]
         figures['graph_to_offline_rate'] = {
-            'median': round(statistics.median(ratios), 3), 'min': round(min(ratios), 3),
-            'max': round(max(ratios), 3), 'target': 0.8}
+            'median': median_or_none(ratios),
+            'min': round(min(ratios), 3) if ratios else None,
+            'max': round(max(ratios), 3) if ratios else None, 'target': 0.8}
     targets = {'thesis': 140.0, 'improved': 60.0}
     print()
     print(f"{'row':<14}{'ok':>7}{'mean s':>8}{'sd s':>7}{'max s':>7}{'BL s':>7}{'L2 s':>7}"
@@ -159,8 +168,8 @@ def main(argv=None) -> None:
               f"{summary['layer2_search_mean_s']:>7.1f}"
               f"{'all, <= ' + str(int(target)) + ' s':>14}"
               f"{'yes' if summary['met'] else 'NO':>5}  {per_layer}")
-    if args.graph:
-        rate = figures['graph_to_offline_rate']
+    rate = figures.get('graph_to_offline_rate')
+    if rate and rate['median'] is not None:
         print(f"\n{figures['mode']} steps/s against the offline loop's, per trial: median "
               f"{rate['median']:.2f} ({rate['min']:.2f}-{rate['max']:.2f}), target 0.80: "
               f"{'met' if rate['median'] >= 0.8 else 'NOT met'}")
