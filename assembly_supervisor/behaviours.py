@@ -462,6 +462,36 @@ def triangle(phase: float, amplitude: float) -> tuple:
     return 3 * amplitude - phase, -1.0
 
 
+def smooth_triangle(t: float, amplitude: float, rate: float, accel: float) -> tuple:
+    """(offset, velocity) of a yaw wave: a triangle whose turns are taken at a bounded accel.
+
+    At t = 0 the wave is at 0 moving up at rate (as triangle()); it sweeps between -amplitude
+    and +amplitude at rate, slowing down to rest at each end and speeding up again at accel
+    (rad/s^2). accel <= 0 is the plain triangle (the velocity reverses at once). A sweep too
+    short to reach rate peaks at sqrt(2 amplitude accel).
+    """
+    if accel <= 0.0:
+        offset, sign = triangle(rate * t, amplitude)
+        return offset, sign * rate
+    rate = min(rate, math.sqrt(2.0 * amplitude * accel))
+    t_ramp = rate / accel
+    ramp = rate * t_ramp / 2.0                  # travel while speeding up (or slowing down)
+    half = 2.0 * t_ramp + (2.0 * amplitude - 2.0 * ramp) / rate
+    u = (t + half / 2.0) % (2.0 * half)
+    sign = 1.0
+    if u >= half:
+        u -= half
+        sign = -1.0
+    if u < t_ramp:
+        offset, velocity = -amplitude + accel * u * u / 2.0, accel * u
+    elif u < half - t_ramp:
+        offset, velocity = -amplitude + ramp + rate * (u - t_ramp), rate
+    else:
+        w = half - u
+        offset, velocity = amplitude - accel * w * w / 2.0, accel * w
+    return sign * offset, sign * velocity
+
+
 class SpiralYawSearch(Behaviour):
     """The thesis' blind 3-D search (4.3.1): an x-y spiral and a yaw oscillation, z on a spring.
 
@@ -472,17 +502,19 @@ class SpiralYawSearch(Behaviour):
     centre_xy out to radius_m at speed_m_s, started again from the centre each time it is
     exhausted (the soft springs let the robot deviate, so one pass is not exhaustive); the
     passes are counted in memory['search_cycles']. yaw: a triangle wave of amplitude_rad
-    around the entry yaw at rate_rad_s. progress(ctx) is called every tick (the assembly's
-    depth bookkeeping).
+    around the entry yaw at rate_rad_s, its turns taken at reversal_accel_rad_s2 (0: at once;
+    smooth_triangle). progress(ctx) is called every tick (the assembly's depth bookkeeping).
     """
 
     STATUSES = ()
 
     def __init__(self, *, centre_xy, depth_z, radius_m: float, pitch_m: float,
                  speed_m_s: float, amplitude_rad: float, rate_rad_s: float,
-                 descent_speed_m_s: float = 0.02, progress=None) -> None:
+                 descent_speed_m_s: float = 0.02, reversal_accel_rad_s2: float = 0.0,
+                 progress=None) -> None:
         super().__init__()
         self.centre_xy = centre_xy
+        self.reversal_accel = float(reversal_accel_rad_s2)
         self.depth_z = depth_z
         self.descent = float(descent_speed_m_s)
         self.path = SpiralPath(pitch_m, radius_m)
@@ -513,10 +545,11 @@ class SpiralYawSearch(Behaviour):
             ctx.memory['search_cycles'] += 1
         xy = np.asarray(self.centre_xy(ctx) if callable(self.centre_xy) else self.centre_xy,
                         float) + self.path.point(self.s)
-        offset, sign = triangle(self.rate * (ctx.sense.t - self.t0), self.amplitude)
+        offset, yaw_rate = smooth_triangle(ctx.sense.t - self.t0, self.amplitude, self.rate,
+                                           self.reversal_accel)
         velocity = np.zeros(4)
         velocity[:2] = self.path.tangent(self.s) * self.speed
-        velocity[3] = sign * self.rate
+        velocity[3] = yaw_rate
         z = self.hold[2] - self.descent * (ctx.sense.t - self.t0)
         if z > self.depth_z:
             velocity[2] = -self.descent

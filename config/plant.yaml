@@ -47,8 +47,9 @@ rcc:
 # force or a bending moment through it above these disengages the lower end-effector, which
 # then dangles on its tether. Above the largest loads of the seeded assemblies before the
 # amplifier offset and J4's viscous friction (measured: 151 N and 35 N m, the clutch under
-# ifc); with them the clutch's NAC + locked RCC search trips it on 2 of 30 seeds (257 and
-# 269 N). Far below what would damage the stack.
+# ifc); with them the clutch's NAC + locked RCC search tripped it on 2-4 of 30 seeds (257-306
+# N) until the improved strategy's yaw turns were smoothed with the RCC locked (README, the
+# forward clutch). Far below what would damage the stack.
 # A detent must be pushed over for duration_s: the contact solver's one-step spikes (257 N for
 # 1 ms, a key's corner on a plate's rim in the peg-in-maze) are no load it feels.
 breakaway:

@@ -2,6 +2,7 @@
 
 import math
 
+from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
@@ -10,6 +11,7 @@ from adept_sim.fixtures import forward_clutch as clutch
 from assembly_supervisor.assemblies.forward_clutch import (ASSEMBLY, ClutchKnowledge,
                                                            ClutchParams, controller_settings)
 from assembly_supervisor.automaton import Sense
+from assembly_supervisor.behaviours import smooth_triangle, triangle
 
 pytestmark = pytest.mark.unit
 
@@ -107,6 +109,37 @@ def test_a_search_that_finds_nothing_repeats_its_pattern_then_times_out():
     assert result['figures']['search_cycles'] >= 1
 
 
+def search_yaw_rates(params, seconds=3.0):
+    """The commanded yaw velocity of every SEARCH tick (no ring passed)."""
+    run = ASSEMBLY.run(clutch.FIXTURE.task(0), params)
+    fake = FakeClutch(knowledge())
+    sense = Sense(0.0, np.array([0.45, 0.30, fake.z, 1.57]), np.zeros(4))
+    run.start(sense)
+    rates, t = [], 0.0
+    while t < seconds:
+        command, _ = run.tick(sense)
+        if run.state == 'SEARCH':
+            rates.append(command.velocity[3])
+        t += 1e-3
+        sense = fake.sense(t, command)
+    return np.array(rates)
+
+
+def test_the_improved_search_with_the_rcc_locked_turns_its_yaw_at_a_bounded_acceleration():
+    locked = search_yaw_rates(ClutchParams.create(rcc='locked'))
+    compliant = search_yaw_rates(ClutchParams.create(rcc='compliant'))
+    basic = search_yaw_rates(ClutchParams.create(rcc='locked', strategy='basic'))
+    assert np.abs(locked).max() == pytest.approx(4.0)
+    # Locked: 40 rad/s^2, so at most 0.04 rad/s per 1 ms tick, and it does reverse.
+    assert np.abs(np.diff(locked)).max() <= 0.04 + 1e-9 and locked.min() < -3.9
+    # Compliant, and the basic strategy: the triangle, reversing in one tick.
+    assert np.abs(np.diff(compliant)).max() == pytest.approx(8.0)
+    assert np.abs(np.diff(basic)).max() == pytest.approx(3.0)
+    at_once = search_yaw_rates(ClutchParams.create(
+        rcc='locked', improved_locked_yaw_reversal_accel_rad_s2=0.0))
+    assert np.abs(np.diff(at_once)).max() == pytest.approx(8.0)
+
+
 def test_strategies_and_controllers_set_their_gains():
     basic = controller_settings(ClutchParams.create(strategy='basic'))
     improved = controller_settings(ClutchParams.create())
@@ -119,3 +152,33 @@ def test_strategies_and_controllers_set_their_gains():
                          ({'strategy': 'magic'}, 'strategy must be one of basic, improved')]:
         with pytest.raises(ParamError, match=message):
             ClutchParams.create(**bad)
+
+
+# --- the search's yaw wave ------------------------------------------------------------------
+@settings(deadline=None, max_examples=40, derandomize=True)
+@given(amplitude=st.floats(0.05, 3.0), rate=st.floats(0.1, 8.0), accel=st.floats(2.0, 400.0))
+def test_the_yaw_wave_turns_at_its_acceleration_between_its_ends(amplitude, rate, accel):
+    period = 4.0 * amplitude / rate + 4.0 * rate / accel
+    dt = period / 4000
+    t = np.arange(0.0, 2.0 * period, dt)
+    offset, velocity = np.array([smooth_triangle(x, amplitude, rate, accel) for x in t]).T
+    assert offset[0] == pytest.approx(0.0, abs=1e-9)
+    assert velocity[0] == pytest.approx(min(rate, math.sqrt(2.0 * amplitude * accel)))
+    assert np.all(np.abs(offset) <= amplitude + 1e-9)
+    assert offset.max() == pytest.approx(amplitude, abs=1e-3 * amplitude + 1e-6)
+    assert offset.min() == pytest.approx(-amplitude, abs=1e-3 * amplitude + 1e-6)
+    assert np.all(np.abs(velocity) <= rate + 1e-9)
+    # The velocity is the offset's derivative, and it changes at no more than accel.
+    np.testing.assert_allclose(np.diff(offset) / dt, (velocity[1:] + velocity[:-1]) / 2.0,
+                               atol=accel * dt + 1e-6)
+    assert np.all(np.abs(np.diff(velocity)) <= accel * dt * (1 + 1e-6) + 1e-9)
+
+
+def test_the_yaw_wave_without_an_acceleration_is_the_triangle():
+    for x in np.linspace(0.0, 3.0, 301):
+        offset, sign = triangle(4.0 * x, 1.0)
+        assert smooth_triangle(x, 1.0, 4.0, 0.0) == (offset, 4.0 * sign)
+    # With one, a sweep takes rate / accel longer: it slows down into each end.
+    assert smooth_triangle(0.25, 1.0, 4.0, 0.0)[0] == pytest.approx(1.0)
+    assert smooth_triangle(0.25, 1.0, 4.0, 40.0)[0] < 1.0
+    assert smooth_triangle(0.3, 1.0, 4.0, 40.0) == pytest.approx((1.0, 0.0))

@@ -73,6 +73,11 @@ class ClutchParams(AssemblyParams):
                                            'ring friction)', low=0.01, high=10.0)
     improved_yaw_stiffness_nm_per_rad: float = param(15.0, 'improved: K_vir yaw', low=0.1,
                                                      high=100.0)
+    improved_locked_yaw_reversal_accel_rad_s2: float = param(
+        40.0, 'improved, RCC locked: the yaw wave slows into each end and speeds up again at '
+        'this (0: it reverses at once, as with the RCC compliant; with nothing to yield, a '
+        "reversal at once slams the hub's teeth into the engaged rings and trips the "
+        'break-away)', low=0.0, high=1000.0)
     improved_flange_torque_limit_nm: float = param(4.0, 'improved: flange torque limit',
                                                    low=0.1, high=10.0)
     insert_margin_m: float = param(0.0005, 'done when the hub bottom is this far below the '
@@ -103,6 +108,13 @@ class ClutchParams(AssemblyParams):
     def pick(self, name: str) -> float:
         """Return the strategy's value of a setting that the improved strategy changes."""
         return getattr(self, f'improved_{name}' if self.strategy == 'improved' else name)
+
+    @property
+    def yaw_reversal_accel_rad_s2(self) -> float:
+        """The yaw wave's turning acceleration (0: a triangle, reversing at once)."""
+        if self.strategy == 'improved' and self.rcc == 'locked':
+            return self.improved_locked_yaw_reversal_accel_rad_s2
+        return 0.0
 
 
 @dataclass(frozen=True)
@@ -155,7 +167,9 @@ def clutch_automaton(knowledge: ClutchKnowledge, params: ClutchParams) -> Automa
                              speed_m_s=p.spiral_speed_m_s,
                              amplitude_rad=p.pick('yaw_amplitude_rad'),
                              rate_rad_s=p.pick('yaw_rate_rad_s'),
-                             descent_speed_m_s=p.descent_speed_m_s, progress=progress)
+                             descent_speed_m_s=p.descent_speed_m_s,
+                             reversal_accel_rad_s2=p.yaw_reversal_accel_rad_s2,
+                             progress=progress)
 
     def start(ctx):
         ctx.memory.update(rings_passed=0, ring_times={}, depth_m=0.0, peak_fz_n=0.0,
