@@ -69,7 +69,7 @@ class SunGearParams(AssemblyParams):
                                    "carrier's uncertain place)", low=1e-5, high=0.005)
     spiral_pitch_m: float = param(0.0001, 'spiral pitch', low=1e-5, high=0.001)
     spiral_speed_m_s: float = param(0.004, 'speed along the spiral', low=1e-5, high=0.05)
-    hunt_rate_rad_s: float = param(0.35, 'yaw rate of the hunting moves', low=0.01, high=5.0)
+    hunt_rate_rad_s: float = param(0.2, 'yaw rate of the hunting moves', low=0.01, high=5.0)
     ccw_limit_rad: float = param(2.5, "the flange's counter-clockwise travel before the "
                                  'pattern starts again', low=0.1, high=4.5)
     engage_drop_m: float = param(0.002, "a descent this far below the hunt's contact height "
