@@ -60,7 +60,8 @@ class FakeClutch:
         return Sense(t, pose, np.array([0.0, 0.0, fz, self.torque(t)]))
 
 
-def drive(fake, params, seconds=40.0):
+def drive(fake, params, seconds=40.0, watch=None):
+    """Run the automaton on the fake clutch; watch(run, command) sees every tick's command."""
     run = ASSEMBLY.run(clutch.FIXTURE.task(0), params)
     sense = Sense(0.0, np.array([0.45, 0.30, fake.z, 1.57]), np.zeros(4))
     run.start(sense)
@@ -68,6 +69,8 @@ def drive(fake, params, seconds=40.0):
     while not run.finished and t < seconds:
         command, new = run.tick(sense)
         records += new
+        if watch is not None:
+            watch(run, command)
         t += 1e-3
         sense = fake.sense(t, command)
     return run, records
@@ -111,17 +114,13 @@ def test_a_search_that_finds_nothing_repeats_its_pattern_then_times_out():
 
 def search_yaw_rates(params, seconds=3.0):
     """The commanded yaw velocity of every SEARCH tick (no ring passed)."""
-    run = ASSEMBLY.run(clutch.FIXTURE.task(0), params)
-    fake = FakeClutch(knowledge())
-    sense = Sense(0.0, np.array([0.45, 0.30, fake.z, 1.57]), np.zeros(4))
-    run.start(sense)
-    rates, t = [], 0.0
-    while t < seconds:
-        command, _ = run.tick(sense)
+    rates = []
+
+    def watch(run, command):
         if run.state == 'SEARCH':
             rates.append(command.velocity[3])
-        t += 1e-3
-        sense = fake.sense(t, command)
+
+    drive(FakeClutch(knowledge()), params, seconds, watch)
     return np.array(rates)
 
 
