@@ -11,9 +11,9 @@ friction:
   stribeck_velocity: [0.1, 0.1, 0.005, 0.5]
   # J3: viscous friction noticeable even at low speed; J4: viscous friction dominant.
   viscous: [2.2, 1.0, 40.0, 0.12]
-# Gravity load on joint 3 (N, thesis 3.1.2: 51 N). The URDF's moving mass gives about this
-# already; a counterbalance force makes up any difference. It reaches motor 4 through the
-# nut and bolt as L * 51 N = 0.21 N m (thesis 3.2.2).
+# Gravity load on joint 3 (N, thesis 3.1.2: 51 N). The URDF's 10 kg moving with joint 3
+# (thesis 3.3) weigh 98 N; a counterbalance force carries the difference (47 N). It reaches
+# motor 4 through the nut and bolt as L * 51 N = 0.21 N m (thesis 3.2.2).
 gravity_load_j3_n: 51.0
 # The J2 belt's wind-up (thesis 3.2, Fig. 3.8): the torque to keep J2 moving rises slightly
 # toward its positive extremity and falls toward its negative one; not Coulomb friction (the

@@ -4,9 +4,12 @@
   gripper, grasped peg). One description for PyBullet and Pinocchio.
   Apparent joint inertias at the 90 deg pose (q2 = pi/2), as identified in thesis ch. 3.3:
   J1 6.5 kg m^2, J2 2.1 kg m^2, J3 18 kg, J4 0.008 kg m^2 (checked in test/test_robot_model.py).
-  J3's extra ~12.8 kg is the reflected inertia of motor 3 (the nut), modelled as the link
-  motor3_rotor geared to joint3 through the screw (see the transmission element below).
-  Masses moving with joint3 add up to 5.2 kg: a gravity load of 51 N, the thesis' value.
+  As the thesis found (3.3), about 10 kg moves with joint3 (link 3 with the end-effector:
+  10.0 kg, the quill 6.35 of it) and the rest of J3's 18 kg, 8 kg, is the reflected inertia
+  of motor 3 (the nut), modelled as the link motor3_rotor geared to joint3 through the screw
+  (see the transmission element below). The 98 N of that mass less the simulator's
+  counterbalance (47 N, from config/plant.yaml) is the thesis' 51 N gravity load. Link 2
+  (6 kg) and link 1's inertia carry the difference so that J1 and J2 keep 6.5 and 2.1.
   PyBullet needs URDF_USE_INERTIA_FROM_FILE to use these inertias.
 -->
 <robot name="adept_one">
@@ -22,7 +25,7 @@
   </joint>
   <link name="link1">
     <inertial><origin xyz="0.2 0 0"/><mass value="15.0"/>
-      <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.95434" iyz="0" izz="0.95434"/></inertial>
+      <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.8102" iyz="0" izz="0.8102"/></inertial>
     <visual><origin xyz="0.2125 0 0"/><geometry><box size="0.525 0.16 0.1"/></geometry></visual>
   </link>
 
@@ -32,8 +35,8 @@
     <limit lower="-2.565" upper="2.565" effort="33" velocity="9.4"/>
   </joint>
   <link name="link2">
-    <inertial><origin xyz="0.25 0 0"/><mass value="10.0"/>
-      <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.69033" iyz="0" izz="0.69033"/></inertial>
+    <inertial><origin xyz="0.2 0 0"/><mass value="6.0"/>
+      <inertia ixx="0.05" ixy="0" ixz="0" iyy="0.4" iyz="0" izz="0.4"/></inertial>
     <visual><origin xyz="0.1875 0 0"/><geometry><box size="0.475 0.14 0.09"/></geometry></visual>
   </link>
 
@@ -44,7 +47,7 @@
   </joint>
   <link name="motor3_rotor">
     <inertial><mass value="0.5"/>
-      <inertia ixx="2.1700e-4" ixy="0" ixz="0" iyy="1.2e-4" iyz="0" izz="1.2e-4"/></inertial>
+      <inertia ixx="1.3560e-04" ixy="0" ixz="0" iyy="1.2e-4" iyz="0" izz="1.2e-4"/></inertial>
   </link>
 
   <!-- Prismatic joint3: quill travel, 0 at the top of the 195 mm stroke, negative down. -->
@@ -64,7 +67,7 @@
     <limit lower="-4.835" upper="4.835" effort="4.3" velocity="20.0"/>
   </joint>
   <link name="quill">
-    <inertial><origin xyz="0 0 0.12"/><mass value="1.55"/>
+    <inertial><origin xyz="0 0 0.12"/><mass value="6.35"/>
       <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.004854"/></inertial>
     <visual><origin xyz="0 0 0.12"/><geometry><cylinder radius="0.02" length="0.24"/></geometry></visual>
   </link>
