@@ -1,5 +1,6 @@
 """The fast CDR layouts agree with rclpy's serializer both ways, and refuse other layouts."""
 
+import gc
 import math
 
 from geometry_msgs.msg import WrenchStamped
@@ -10,7 +11,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from adept_common.ros.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
+from adept_common.ros.fast_cdr import (Cdr, clock_layout, joint_state_layout,
+                                       wrench_stamped_layout)
 from adept_common.ros.messages import finite_array, parse_joint_state, parse_wrench
 
 pytestmark = pytest.mark.unit
@@ -87,6 +89,27 @@ def test_encoded_bytes_are_decoded_once_for_layouts_of_the_same_template():
     assert joint_state_layout(NAMES, position=4, velocity=4, effort=0).decode(data) is None
     assert joint_state_layout(('a', 'b', 'c', 'd'), position=4, velocity=4,
                               effort=4).decode(data) is None
+
+
+def test_encoded_bytes_decoded_on_the_bus_are_freed():
+    # The values a Cdr remembers once decoded must not be views of its own bytes: a numpy
+    # array's base is invisible to the garbage collector, so the cycle bytes -> values ->
+    # bytes was never freed (the one-process graph grew by 6.5 MB per second).
+    sender = joint_state_layout(NAMES, position=4, velocity=4, effort=4)
+    reader = joint_state_layout(NAMES, position=4, velocity=4, effort=4)
+
+    def alive():
+        gc.collect()
+        return sum(type(o) is Cdr for o in gc.get_objects())
+
+    before = alive()
+    for k in range(2000):
+        data = sender.encode(STAMP_NS + k, position=np.full(4, float(k)),
+                             velocity=np.zeros(4), effort=np.zeros(4))
+        assert reader.decode(data)[1]['position'][0] == k      # decoded and remembered
+        assert reader.decode(data)[1]['position'][0] == k      # the remembered values
+    del data
+    assert alive() <= before
 
 
 def test_encode_refuses_blocks_of_the_wrong_size():

@@ -195,3 +195,28 @@ nac_controller:
             client.close()
     assert np.mean(forces) == pytest.approx(30.0, rel=0.05)
     assert np.ptp(forces) < 0.05 * np.mean(forces)
+
+
+def _rss_kb(pid: int) -> int:
+    with open(f'/proc/{pid}/status') as status:
+        return next(int(line.split()[1]) for line in status if line.startswith('VmRSS:'))
+
+
+def test_the_single_process_graph_does_not_grow_with_the_steps():
+    # Every lockstep message of the intra-process bus was once kept alive (a reference
+    # cycle through numpy views of its bytes): 3.7 kB per step, 6.5 MB per wall second.
+    domain = isolated_domain_id()
+    args = ['--single-process', '--params-file', str(share_file('config/joint_control.yaml'))]
+    with GraphProcess(domain_id=domain, args=args) as graph:
+        client = make_client(domain, lockstep_topics=False)
+        try:
+            def step():
+                return int(client.diagnostics.get('/adept_sim', {}).get('step', 0))
+            assert wait_for(lambda: step() > 3000, client, TIMEOUT_S), 'the graph did not run'
+            first_step, first_kb = step(), _rss_kb(graph.process.pid)
+            assert wait_for(lambda: step() > first_step + 5000, client, TIMEOUT_S)
+            last_step, last_kb = step(), _rss_kb(graph.process.pid)
+        finally:
+            client.close()
+    grown_kb_per_1000 = (last_kb - first_kb) / (last_step - first_step) * 1000
+    assert grown_kb_per_1000 < 200, f'{grown_kb_per_1000:.0f} kB per 1000 steps'

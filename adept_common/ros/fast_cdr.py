@@ -115,8 +115,9 @@ class FixedLayout:
     def decode(self, data: bytes) -> Optional[tuple]:
         """Return (stamp_ns, {block: float64 array}) if the message has this layout, else None.
 
-        The arrays are read-only views of the bytes; bytes from encode() are decoded once for
-        every layout with the same template (the intra-process bus's subscribers share them).
+        The arrays are read-only: views of the bytes, or for bytes from encode() copies that
+        they remember, decoded once for every layout with the same template (the
+        intra-process bus's subscribers share them).
         """
         own = type(data) is Cdr and (data.layout is self
                                      or data.layout.template == self.template)
@@ -134,6 +135,13 @@ class FixedLayout:
             name: np.frombuffer(data, '<f8', count, offset)
             for name, (offset, count) in self.blocks.items()}
         if own:
+            # Remembered values are read-only copies, not views: a view's base (these bytes)
+            # is invisible to the garbage collector, and bytes -> values -> bytes would
+            # never be freed (every message of the one-process graph was kept: 6.5 MB/s).
+            for name, array in decoded[1].items():
+                array = array.copy()
+                array.flags.writeable = False
+                decoded[1][name] = array
             data.decoded = decoded[0], dict(decoded[1])
         return decoded
 
