@@ -4,8 +4,9 @@ A campaign is rows (variants: values of the task's `<task>.*` parameters, from a
 listed) times trials (seeds seed .. seed + trials - 1, the same seeds in every row, so rows
 compare on the same tasks). A trial is a pure function of (task, values, seed) -> result
 JSON, run offline on the closed loop (default) or through a real node graph in its own ROS
-domain; engines: a local process pool (default, one worker per core) or Ray (the same trial
-function as Ray tasks, on a local instance or a cluster).
+domain (`graph`: a process per node; `graph-single`: bringup --single-process); engines: a
+local process pool (default, one worker per core) or Ray (the same trial function as Ray
+tasks, on a local instance or a cluster).
 
 Every finished trial is appended to results.jsonl in the campaign folder at once, so an
 interrupted campaign resumes and skips what is done; the folder also gets spec.yaml (with
@@ -36,7 +37,7 @@ from adept_common import registry
 from adept_common.params import ParamError
 
 RESULTS = 'results.jsonl'
-THROUGH = ('offline', 'graph')
+THROUGH = ('offline', 'graph', 'graph-single')
 ENGINES = ('local', 'ray')
 
 
@@ -185,13 +186,15 @@ def run_trial(task: str, values: dict, seed: int, through: str = 'offline',
     """Run one trial: (task, values, seed) -> result JSON (outcome 'error' if it raised).
 
     Offline: the closed loop (assembly_rigs.trial); graph: a real node graph in its own ROS
-    domain (assembly_rigs.demo.run_graph_trial). Both engines call exactly this.
+    domain (assembly_rigs.demo.run_graph_trial), a process per node, or with graph-single
+    every node in one process. Both engines call exactly this.
     """
     start = time.monotonic()
     try:
-        if through == 'graph':
+        if through in ('graph', 'graph-single'):
             from assembly_rigs.demo import run_graph_trial
-            result = run_graph_trial(task, seed, values, timeout_s=timeout_s)
+            result = run_graph_trial(task, seed, values, timeout_s=timeout_s,
+                                     single_process=through == 'graph-single')
         else:
             from assembly_rigs.trial import run_offline
             result, _ = run_offline(task, seed, values)
@@ -594,7 +597,9 @@ def main(argv=None) -> None:
     p.add_argument('--set', action='append', metavar='NAME=VALUE', help='a fixed value')
     p.add_argument('--trials', type=int, default=10)
     p.add_argument('--seed', type=int, default=0, help='first seed (default 0)')
-    p.add_argument('--through', choices=THROUGH, default='offline')
+    p.add_argument('--through', choices=THROUGH, default='offline',
+                   help='offline (default); graph: a process per node; '
+                   'graph-single: the graph in one process')
     _engine_args(p)
     p = sub.add_parser('resume', help='finish an interrupted campaign folder')
     p.add_argument('folder')
@@ -606,7 +611,9 @@ def main(argv=None) -> None:
     p.add_argument('--list', action='store_true', help='the reproductions and their state')
     p.add_argument('--trials', type=int, help="trials per row instead of the thesis' counts")
     p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--through', choices=THROUGH, default='offline')
+    p.add_argument('--through', choices=THROUGH, default='offline',
+                   help='offline (default); graph: a process per node; '
+                   'graph-single: the graph in one process')
     _engine_args(p)
     args = parser.parse_args(argv)
     try:

@@ -127,10 +127,11 @@ def run(task: str = DEFAULT_TASK, *, seed: int = 0, values: dict = None,
 
 
 def run_graph_trial(task: str, seed: int, values: dict = None, *,
-                    timeout_s: float = 900.0) -> dict:
+                    timeout_s: float = 900.0, single_process: bool = False) -> dict:
     """Run a campaign trial through a real graph in its own ROS domain (no recording)."""
     start = time.monotonic()
-    result = run(task, seed=seed, values=values, timeout_s=timeout_s)
+    result = run(task, seed=seed, values=values, timeout_s=timeout_s,
+                 single_process=single_process)
     if result is None:
         raise RuntimeError(f'no result within {timeout_s:g} s')
     result['wall_time_s'] = round(time.monotonic() - start, 1)

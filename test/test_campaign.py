@@ -105,6 +105,49 @@ def test_both_engines_give_identical_trials_and_errors_are_recorded(toy, tmp_pat
 
 
 @pytest.mark.unit
+def test_through_picks_the_graph_and_its_processes(monkeypatch):
+    from assembly_rigs import demo
+    calls = []
+
+    def fake_run(task, **kwargs):
+        calls.append((task, kwargs))
+        return {'task': task, 'seed': kwargs['seed'], 'success': True, 'outcome': 'assembled',
+                'total_time_s': 1.0, 'figures': {}}
+    monkeypatch.setattr(demo, 'run', fake_run)
+    for through in ('graph', 'graph-single'):
+        result = campaign.run_trial('press_release', {'press_force_n': 20.0}, 4, through)
+        assert result['outcome'] == 'assembled'
+    assert [(task, kwargs['seed'], kwargs['values'], kwargs['single_process'])
+            for task, kwargs in calls] == [
+        ('press_release', 4, {'press_force_n': 20.0}, False),
+        ('press_release', 4, {'press_force_n': 20.0}, True)]
+    with pytest.raises(CampaignError, match='through must be one of offline, graph, '
+                       "graph-single; got 'graph-one'"):
+        campaign.validate(CampaignSpec(task='forward_clutch', rows=(Row('a', {}),),
+                                       trials=1, through='graph-one'))
+
+
+@pytest.mark.graph
+def test_a_campaign_through_the_graph_in_processes_and_in_one(toy, tmp_path):
+    rows = (Row('press', {'press_force_n': 20.0}),)
+    offline = campaign.run_trial(toy, {'press_force_n': 20.0}, 3)
+    for through in ('graph', 'graph-single'):
+        folder = tmp_path / through
+        spec = CampaignSpec(task=toy, trials=1, seed=3, through=through, rows=rows)
+        outcome = campaign.run_campaign(spec, folder, workers=1, progress=False)
+        assert outcome == {'done': 1, 'total': 1, 'ran': 1, 'interrupted': False}
+        [record] = campaign.load_results(folder)
+        result = record['result']
+        assert (record['row'], record['seed']) == ('press', 3)
+        assert result['outcome'] == 'assembled', result
+        # A graph trial is not the offline one (it starts on another step), the same task.
+        assert result['figures']['press_force_mean_n'] == pytest.approx(
+            offline['figures']['press_force_mean_n'], abs=1.0)
+        assert yaml.safe_load((folder / 'spec.yaml').read_text())['through'] == through
+        assert f'seeds 3..3, {through}' in campaign.report(folder)
+
+
+@pytest.mark.unit
 def test_the_report_from_a_results_file(tmp_path):
     spec = CampaignSpec(task='peg_in_hole', trials=3, seed=0, name='fixed', rows=(
         Row('thesis', {'strategy': 'thesis'}, {'n': 3, 'mean_s': 140.0}),
