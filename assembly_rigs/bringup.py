@@ -19,7 +19,7 @@ import tempfile
 import time
 
 from adept_common.resources import share_file
-from adept_common.ros.node import STOP_REASON_ENV
+from adept_common.ros.node import STOP_REASON_ENV, stop_with_harness
 
 # (name, module) in start order; every node but the simulator runs on sim time.
 NODES = (
@@ -113,6 +113,7 @@ def run_processes(files: list, nodes=NODES) -> int:
 
     signal.signal(signal.SIGINT, on_signal)
     signal.signal(signal.SIGTERM, on_signal)
+    stop_with_harness()
     reason_file = tempfile.NamedTemporaryFile('w', prefix='fga_stop_', suffix='.txt',
                                               delete=False)
     reason_file.close()
@@ -160,6 +161,7 @@ def run_single_process(files: list, record: bool = False, intra_process: bool = 
         stop_request = init_quietly(ros_args('adept_sim', files)[:-2])
     except STARTUP_ERRORS as error:
         startup_error('bringup', error)
+    stop_with_harness()
     nodes = []
     try:
         from adept_nac.controller_node import ControllerNode

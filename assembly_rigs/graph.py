@@ -83,11 +83,18 @@ class GraphProcess:
         self.stop()
 
     def start(self) -> None:
-        """Start the command in its own process group."""
+        """Start the command in its own process group, stopping itself if this process dies.
+
+        The group outlives a signal to this process's own group (Ctrl-C reaches the harness,
+        which stops the graph in order); HARNESS_PID_ENV makes bringup and every node stop
+        quietly once this process is gone, however it ended (a SIGKILL, a campaign
+        terminating its worker).
+        """
+        from adept_common.ros.node import HARNESS_PID_ENV
         self._log = open(self.log_path, 'w') if self.log_path else subprocess.DEVNULL
-        self.process = subprocess.Popen(self.command, env=isolated_env(self.domain_id),
-                                        stdout=self._log, stderr=subprocess.STDOUT,
-                                        start_new_session=True)
+        env = dict(isolated_env(self.domain_id), **{HARNESS_PID_ENV: str(os.getpid())})
+        self.process = subprocess.Popen(self.command, env=env, stdout=self._log,
+                                        stderr=subprocess.STDOUT, start_new_session=True)
 
     def alive(self) -> bool:
         """Whether the process still runs."""

@@ -220,3 +220,46 @@ def test_the_single_process_graph_does_not_grow_with_the_steps():
             client.close()
     grown_kb_per_1000 = (last_kb - first_kb) / (last_step - first_step) * 1000
     assert grown_kb_per_1000 < 200, f'{grown_kb_per_1000:.0f} kB per 1000 steps'
+
+
+HARNESS = """
+import sys, time
+from assembly_rigs.graph import GraphProcess
+graph = GraphProcess(domain_id=int(sys.argv[1]), args=sys.argv[2:])
+graph.start()
+print(graph.process.pid, flush=True)
+time.sleep(600)
+"""
+
+
+def group_alive(pgid: int) -> bool:
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
+@pytest.mark.parametrize('args', [[], ['--single-process']], ids=['separate', 'single'])
+def test_a_graph_stops_itself_when_its_harness_is_killed(args, client_for):
+    # A campaign terminating its worker, a test runner killed: the graph (its own process
+    # group, so that Ctrl-C reaches the harness first) must not run on without it.
+    domain = isolated_domain_id()
+    harness = subprocess.Popen([sys.executable, '-c', HARNESS, str(domain), *args],
+                               stdout=subprocess.PIPE, text=True)
+    pgid = None
+    try:
+        pgid = int(harness.stdout.readline())
+        client = client_for(domain)
+        assert wait_for(lambda: int(client.diagnostics.get('/adept_sim', {}).get('step', 0))
+                        > 100, client, TIMEOUT_S), 'the graph did not start'
+        harness.kill()
+        harness.wait()
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and group_alive(pgid):
+            time.sleep(0.1)
+        assert not group_alive(pgid), 'the graph ran on after its harness was killed'
+    finally:
+        harness.kill()
+        if pgid is not None and group_alive(pgid):
+            os.killpg(pgid, signal.SIGKILL)

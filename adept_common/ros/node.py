@@ -11,6 +11,7 @@ import os
 import signal
 import sys
 import threading
+import time
 from typing import Callable
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -32,6 +33,11 @@ STOP_REASON_ENV = 'FGA_STOP_REASON_FILE'
 # How long a node that owns no file may take to stop after SIGINT or SIGTERM (StopRequest);
 # below bringup's 5 s grace before SIGTERM.
 STOP_GIVE_UP_S = 3.0
+# A harness that starts a graph or a node (assembly_rigs.graph.GraphProcess: tests,
+# campaigns, the demo) puts its own pid here; the process it starts stops itself once that
+# harness is gone, even when the harness was SIGKILLed (stop_with_harness).
+HARNESS_PID_ENV = 'FGA_HARNESS_PID'
+HARNESS_POLL_S = 0.5
 
 
 def describe(text: str, *, read_only: bool = False, low: float = None, high: float = None,
@@ -212,6 +218,30 @@ def init_quietly(args=None, *, give_up_after_s: float = None,
     return stop
 
 
+def stop_with_harness(poll_s: float = HARNESS_POLL_S) -> None:
+    """SIGINT this process once the harness that started it is gone (HARNESS_PID_ENV).
+
+    Call it once SIGINT stops the process quietly (StopRequest or bringup's handler). The
+    variable names the parent that started this process; a watcher thread checks every
+    poll_s that it still is the parent (a dead parent's children are reparented) and then
+    sends SIGINT, the same quiet stop as Ctrl-C. The variable is removed from the environment
+    so that this process's own children do not watch the wrong parent. Without it: nothing.
+    """
+    text = os.environ.pop(HARNESS_PID_ENV, None)
+    try:
+        harness = int(text) if text else None
+    except ValueError:
+        harness = None
+    if harness is None:
+        return
+
+    def watch() -> None:
+        while os.getppid() == harness:
+            time.sleep(poll_s)
+        os.kill(os.getpid(), signal.SIGINT)
+    threading.Thread(target=watch, daemon=True, name='harness_watch').start()
+
+
 def startup_error(name: str, error: BaseException) -> None:
     """Print the one-line reason a node could not start, and exit 1."""
     text = str(error).strip().splitlines()
@@ -234,6 +264,7 @@ def run_node(factory: Callable[[], Node], args=None,
         stop = init_quietly(args, give_up_after_s=give_up_after_s, name=name)
     except STARTUP_ERRORS as error:
         startup_error(name, error)
+    stop_with_harness()
     node = None
     try:
         try:
