@@ -19,10 +19,12 @@ recorded with outcome `error` and its message, and the campaign goes on.
 
 import argparse
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+import contextlib
 from dataclasses import dataclass, field
 import itertools
 import json
 import math
+import multiprocessing
 import os
 from pathlib import Path
 import signal
@@ -215,10 +217,27 @@ def _ignore_sigint() -> None:
     """Worker set-up: Ctrl-C is the driver's; SIGTERM (the driver's stop) kills at once.
 
     Forked workers inherit the driver's handlers, which only note a stop: without resetting
-    SIGTERM a running trial would ignore the driver's terminate() and finish first.
+    SIGTERM a running trial would ignore the driver's terminate() and finish first. Workers
+    start with SIGINT blocked (_sigint_held): released here, once it is ignored.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)   # the driver stops workers itself
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+@contextlib.contextmanager
+def _sigint_held():
+    """Block SIGINT in this thread while it starts workers; a Ctrl-C meanwhile waits.
+
+    A new process inherits the mask, a spawned one too: a Ctrl-C in its first half second
+    (the interpreter and the imports, before _ignore_sigint) would print a
+    KeyboardInterrupt. The driver's own Ctrl-C is only delayed, not lost.
+    """
+    previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, previous)
 
 
 # --- the campaign folder ------------------------------------------------------------------
@@ -312,34 +331,39 @@ def run_campaign(spec: CampaignSpec, folder, *, engine: str = 'local', workers: 
     """Run the trials not yet in folder; return {'done', 'ran', 'interrupted'}.
 
     Ctrl-C (SIGINT) or SIGTERM stops cleanly: no new trial starts, running ones are stopped,
-    every finished one is in results.jsonl, and running the campaign again resumes.
+    every finished one is in results.jsonl, and running the campaign again resumes. From the
+    first line: a Ctrl-C during the checks (which import the task's modules) or while the
+    folder is written only stops the campaign before its first trial.
     """
-    validate(spec)
-    if engine not in ENGINES:
-        raise CampaignError(f"engine must be one of {', '.join(ENGINES)}; got '{engine}'")
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    write_spec(folder, spec, engine)
-    done = {(r['row'], r['seed']) for r in load_results(folder)}
-    rows = {row.label: row for row in spec.rows}
-    todo = [(label, spec.task, rows[label].values, seed, spec.through, spec.timeout_s)
-            for label, seed in spec.keys() if (label, seed) not in done]
-    succeeded = sum(r['result'].get('success', False) for r in load_results(folder))
-    bar = Progress(len(spec.keys()), len(spec.keys()) - len(todo), succeeded, progress)
     stop = []
     previous = {s: signal.signal(s, lambda signum, frame: stop.append(signum))
                 for s in (signal.SIGINT, signal.SIGTERM)}
-    ran = 0
     try:
-        run = _run_ray if engine == 'ray' else _run_local
-        for label, seed, result in run(todo, workers or os.cpu_count() or 1, ray_address,
-                                       stop):
-            append_result(folder, {'row': label, 'seed': seed, 'values': rows[label].values,
-                                   'result': result})
-            bar.update(result)
-            ran += 1
+        validate(spec)
+        if engine not in ENGINES:
+            raise CampaignError(f"engine must be one of {', '.join(ENGINES)}; got '{engine}'")
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_spec(folder, spec, engine)
+        done = {(r['row'], r['seed']) for r in load_results(folder)}
+        rows = {row.label: row for row in spec.rows}
+        todo = [(label, spec.task, rows[label].values, seed, spec.through, spec.timeout_s)
+                for label, seed in spec.keys() if (label, seed) not in done]
+        succeeded = sum(r['result'].get('success', False) for r in load_results(folder))
+        ran = 0
+        bar = Progress(len(spec.keys()), len(spec.keys()) - len(todo), succeeded,
+                       progress and not stop)
+        try:
+            run = _run_ray if engine == 'ray' else _run_local
+            for label, seed, result in run(todo if not stop else [],
+                                           workers or os.cpu_count() or 1, ray_address, stop):
+                append_result(folder, {'row': label, 'seed': seed,
+                                       'values': rows[label].values, 'result': result})
+                bar.update(result)
+                ran += 1
+        finally:
+            bar.close()
     finally:
-        bar.close()
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return {'done': len(spec.keys()) - len(todo) + ran, 'total': len(spec.keys()),
@@ -350,14 +374,20 @@ def _run_local(todo: list, workers: int, ray_address, stop: list):
     """Yield (label, seed, result) from a process pool as trials finish."""
     if not todo:
         return
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), initializer=_ignore_sigint)
+    # A graph trial's worker starts rclpy: forked from a driver whose process used rclpy (a
+    # test, a notebook), it would inherit the middleware's state and hang in rclpy.init, so
+    # those workers start fresh. Offline trials fork (quicker).
+    method = 'fork' if all(job[4] == 'offline' for job in todo) else 'spawn'
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(todo)), initializer=_ignore_sigint,
+                               mp_context=multiprocessing.get_context(method))
     pending = {}
     queue = list(todo)
     try:
         while (queue or pending) and not stop:
             while queue and len(pending) < workers * 2:
                 job = queue.pop(0)
-                pending[pool.submit(_trial_job, job)] = job
+                with _sigint_held():             # submit() may start a worker
+                    pending[pool.submit(_trial_job, job)] = job
             finished, _ = wait(list(pending), timeout=0.2, return_when=FIRST_COMPLETED)
             for future in finished:
                 job = pending.pop(future)
@@ -645,6 +675,9 @@ def main(argv=None) -> None:
     except (CampaignError, yaml.YAMLError, OSError) as error:
         print(f'campaign: {error}', file=sys.stderr)
         sys.exit(2)
+    except KeyboardInterrupt:       # before run_campaign handles Ctrl-C: nothing ran yet
+        print('campaign: interrupted before any trial started', file=sys.stderr)
+        sys.exit(130)
 
 
 if __name__ == '__main__':

@@ -1,10 +1,12 @@
 """Campaigns: grids and validation, resume, both engines, the report, errors, Ctrl-C."""
 
 import json
+import os
 from pathlib import Path
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 import pytest
@@ -129,12 +131,27 @@ def test_through_picks_the_graph_and_its_processes(monkeypatch):
 
 @pytest.mark.graph
 def test_a_campaign_through_the_graph_in_processes_and_in_one(toy, tmp_path):
+    from assembly_rigs.graph import isolated_domain_id, make_client
     rows = (Row('press', {'press_force_n': 20.0}),)
     offline = campaign.run_trial(toy, {'press_force_n': 20.0}, 3)
-    for through in ('graph', 'graph-single'):
+    # The driver uses rclpy itself (as after any graph test in this process): a worker forked
+    # from it hung in rclpy.init. Should one hang, SIGINT stops its campaign after 90 s.
+    client = make_client(isolated_domain_id(), lockstep_topics=False)
+    outcomes = {}
+    try:
+        for through in ('graph', 'graph-single'):
+            watchdog = threading.Timer(90.0, os.kill, (os.getpid(), signal.SIGINT))
+            watchdog.start()
+            try:
+                outcomes[through] = campaign.run_campaign(
+                    CampaignSpec(task=toy, trials=1, seed=3, through=through, rows=rows),
+                    tmp_path / through, workers=1, progress=False)
+            finally:
+                watchdog.cancel()
+    finally:
+        client.close()
+    for through, outcome in outcomes.items():
         folder = tmp_path / through
-        spec = CampaignSpec(task=toy, trials=1, seed=3, through=through, rows=rows)
-        outcome = campaign.run_campaign(spec, folder, workers=1, progress=False)
         assert outcome == {'done': 1, 'total': 1, 'ran': 1, 'interrupted': False}
         [record] = campaign.load_results(folder)
         result = record['result']
@@ -218,9 +235,32 @@ def test_workers_die_on_the_drivers_terminate_even_though_they_fork_from_it():
     try:
         for sig in previous:
             signal.signal(sig, lambda signum, frame: None)      # as run_campaign does
-        campaign._ignore_sigint()                                 # the pool's initializer
-        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
-        assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+        with campaign._sigint_held():            # while the driver starts a worker
+            assert signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+            campaign._ignore_sigint()                             # the pool's initializer
+            # a worker (forked or spawned) inherits the blocked mask; its set-up releases it
+            assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+            assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+            assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+            signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        assert signal.SIGINT not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+@pytest.mark.unit
+def test_ctrl_c_during_the_checks_stops_before_the_first_trial(toy, tmp_path, monkeypatch):
+    # The checks import the task's modules (a second or so): Ctrl-C there is a stop too.
+    checked = campaign.validate
+
+    def checks_then_ctrl_c(spec):
+        checked(spec)
+        os.kill(os.getpid(), signal.SIGINT)
+    monkeypatch.setattr(campaign, 'validate', checks_then_ctrl_c)
+    before = signal.getsignal(signal.SIGINT)
+    outcome = campaign.run_campaign(toy_spec(toy), tmp_path / 'c', progress=False)
+    assert outcome == {'done': 0, 'total': 4, 'ran': 0, 'interrupted': True}
+    assert campaign.load_results(tmp_path / 'c') == []
+    assert campaign.read_spec(tmp_path / 'c').task == toy        # resumable
+    assert signal.getsignal(signal.SIGINT) is before
