@@ -19,9 +19,9 @@ from adept_common import registry
 from adept_common.params import ParamError
 from adept_common.resources import ResourceNotFound, share_file
 from assembly_records.bag import bag_info
-from assembly_rigs.graph import (complete_bags, GraphProcess, isolated_domain_id, make_client,
-                                 start_assembly, wait_bags, wait_result)
-from assembly_rigs.trial import split_params, validate
+from assembly_rigs.graph import (complete_bags, GraphExited, GraphProcess, isolated_domain_id,
+                                 make_client, start_assembly, wait_bags, wait_result)
+from assembly_rigs.trial import ros_values, validate
 
 # The main job's assembly (README's `make demo`).
 DEFAULT_TASK = 'peg_in_hole'
@@ -44,12 +44,11 @@ def parse_assignments(items: list) -> dict:
 def overrides_file(folder: str, task: str, *, seed: int, values: dict,
                    bag_dir: str = None) -> str:
     """Write the graph's parameter overrides (seed, task variants, assembly parameters)."""
-    fixture_values, assembly_values = split_params(task, values)
+    fixture_values, assembly_values = ros_values(task, values)
     path = os.path.join(folder, 'overrides.yaml')
     lines = ['/**:', '  ros__parameters:', f'    seed: {int(seed)}',
              'adept_sim:', '  ros__parameters:', f'    task: {task}']
-    lines += [f'    {task}.{k}: {json.dumps(list(v) if isinstance(v, tuple) else v)}'
-              for k, v in fixture_values.items()]
+    lines += [f'    {task}.{k}: {json.dumps(v)}' for k, v in fixture_values.items()]
     if assembly_values:
         lines += ['assembly_supervisor:', '  ros__parameters:']
         lines += [f'    {task}.{k}: {json.dumps(v)}' for k, v in assembly_values.items()]
@@ -107,14 +106,19 @@ def run(task: str = DEFAULT_TASK, *, seed: int = 0, values: dict = None,
         if bag_dir is not None:
             args.append('--record')
         domain = isolated_domain_id()
-        with GraphProcess(domain_id=domain, args=args, log_path=log_path):
+        log = log_path or os.path.join(folder, 'graph.log')
+        with GraphProcess(domain_id=domain, args=args, log_path=log) as graph:
             client = make_client(domain, lockstep_topics=False)
             try:
                 before = set(complete_bags(bag_dir)) if bag_dir and os.path.isdir(bag_dir) \
                     else set()
-                print(start_assembly(client, f'/assembly/start_{task}', 120.0), flush=True)
-                started = time.monotonic()
-                result = wait_result(client, timeout_s)
+                try:
+                    print(start_assembly(client, f'/assembly/start_{task}', 120.0, graph),
+                          flush=True)
+                    started = time.monotonic()
+                    result = wait_result(client, timeout_s, graph)
+                except GraphExited as error:
+                    raise GraphExited(f'{error}: {why_it_ended(log)}') from None
                 if result is not None:
                     # From the start's answer to the result: the configuring steps too.
                     result['assembly_wall_s'] = round(time.monotonic() - started, 2)
@@ -124,6 +128,16 @@ def run(task: str = DEFAULT_TASK, *, seed: int = 0, values: dict = None,
                 return result
             finally:
                 client.close()
+
+
+def why_it_ended(log_path: str) -> str:
+    """Return the lines of a graph's log that say why it ended (a node that could not start)."""
+    try:
+        lines = Path(log_path).read_text(errors='replace').splitlines()
+    except OSError:
+        return 'no log'
+    reasons = [line for line in lines if 'cannot start' in line or line.startswith('bringup:')]
+    return '; '.join(reasons[-3:] or lines[-3:]) or 'an empty log'
 
 
 def run_graph_trial(task: str, seed: int, values: dict = None, *,
@@ -162,8 +176,12 @@ def main(argv=None) -> None:
         sys.exit(2)
     bag_dir = args.bag_dir or None
     before = set(Path(bag_dir).glob('*.mcap')) if bag_dir and Path(bag_dir).is_dir() else set()
-    result = run(args.task, seed=args.seed, values=values,
-                 single_process=args.single_process, bag_dir=bag_dir)
+    try:
+        result = run(args.task, seed=args.seed, values=values,
+                     single_process=args.single_process, bag_dir=bag_dir)
+    except RuntimeError as error:          # the graph ended, or the assembly did not start
+        print(f'demo: {error}', file=sys.stderr)
+        sys.exit(1)
     if result is None:
         print('demo: no result within the time limit')
         sys.exit(1)

@@ -129,6 +129,11 @@ def pose_errors(reached: np.ndarray, target: np.ndarray) -> tuple:
     return position, abs(yaw)
 
 
+# start_assembly with a graph to watch: each call waits this long at most, then the graph's
+# process is checked again.
+CALL_ATTEMPT_S = 5.0
+
+
 def make_client(domain_id: int, **kwargs):
     """Create a client node in this process on the graph's domain (rclpy initialised here)."""
     os.environ['ROS_DOMAIN_ID'] = str(domain_id)
@@ -137,17 +142,30 @@ def make_client(domain_id: int, **kwargs):
     return GraphClient(**kwargs)
 
 
-def start_assembly(client, service: str, timeout_s: float) -> str:
+class GraphExited(RuntimeError):
+    """The graph's process ended while a caller waited on it (its exit code in the text)."""
+
+
+def _check_running(graph, waiting_for: str) -> None:
+    if graph is not None and not graph.alive():
+        raise GraphExited(f'the graph exited (code {graph.process.returncode}) {waiting_for}')
+
+
+def start_assembly(client, service: str, timeout_s: float, graph=None) -> str:
     """Call an /assembly/start_* service until the graph is ready; return its message.
 
     Refusals while the graph comes up (no data yet, sensor not tared) are retried; a refusal
-    that persists past the timeout raises RuntimeError with the supervisor's reason.
+    that persists past the timeout raises RuntimeError with the supervisor's reason. graph
+    (a GraphProcess): GraphExited as soon as it has ended, rather than at the timeout.
     """
     deadline = time.monotonic() + timeout_s
     message = f'{service} not available'
     while time.monotonic() < deadline:
+        _check_running(graph, 'before the assembly started')
+        remaining = max(1.0, deadline - time.monotonic())
         try:
-            response = client.call(service, timeout_s=max(1.0, deadline - time.monotonic()))
+            response = client.call(service, timeout_s=min(remaining, CALL_ATTEMPT_S)
+                                   if graph is not None else remaining)
         except TimeoutError as error:
             message = str(error)
             continue
@@ -158,11 +176,19 @@ def start_assembly(client, service: str, timeout_s: float) -> str:
     raise RuntimeError(f'the assembly did not start: {message}')
 
 
-def wait_result(client, timeout_s: float):
-    """Spin until /assembly/result carries an outcome; return it (None on timeout)."""
+def wait_result(client, timeout_s: float, graph=None):
+    """Spin until /assembly/result carries an outcome; return it (None on timeout).
+
+    graph (a GraphProcess): GraphExited as soon as it has ended without a result.
+    """
     def done():
         return client.result is not None and client.result.get('outcome') is not None
-    return client.result if wait_for(done, client, timeout_s, period_s=0.1) else None
+    wait_for(lambda: done() or (graph is not None and not graph.alive()), client, timeout_s,
+             period_s=0.1)
+    if done():
+        return client.result
+    _check_running(graph, "before the assembly's result")
+    return None
 
 
 def wait_for(predicate, client, timeout_s: float, period_s: float = 0.02) -> bool:

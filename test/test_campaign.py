@@ -107,6 +107,21 @@ def test_both_engines_give_identical_trials_and_errors_are_recorded(toy, tmp_pat
 
 
 @pytest.mark.unit
+def test_graph_parameter_files_carry_the_types_the_nodes_declare(toy):
+    # --set press_force_n=20 parses as 20: offline coerces it, but a node refuses an INTEGER
+    # for a DOUBLE parameter and cannot start (a campaign through the graph then waited).
+    from assembly_rigs.trial import ros_values
+    fixture, assembly = ros_values(toy, {'press_force_n': 20, 'controller': 'ifc'})
+    assert fixture == {} and assembly == {'press_force_n': 20.0, 'controller': 'ifc'}
+    assert isinstance(assembly['press_force_n'], float)
+    fixture, assembly = ros_values('peg_in_hole', {'hole_offsets': (0, 0.01), 'layers': 2,
+                                                   'search_force_n': 25})
+    assert fixture == {'hole_offsets': [0.0, 0.01], 'layers': 2}
+    assert [type(v) for v in fixture['hole_offsets']] == [float, float]
+    assert isinstance(fixture['layers'], int) and assembly == {'search_force_n': 25.0}
+
+
+@pytest.mark.unit
 def test_through_picks_the_graph_and_its_processes(monkeypatch):
     from assembly_rigs import demo
     calls = []
@@ -224,6 +239,65 @@ def test_ctrl_c_stops_cleanly_and_the_campaign_resumes(toy, tmp_path):
     seeds = [r['seed'] for r in campaign.load_results(folder)]
     assert sorted(seeds) == list(range(6))                 # every trial once
     assert json.loads((folder / 'summary.json').read_text())[0]['trials'] == 6
+
+
+def descendants(pid: int) -> set:
+    """Every live process below pid (from /proc)."""
+    children = {}
+    for stat in Path('/proc').glob('[0-9]*/stat'):
+        try:
+            fields = stat.read_text().rsplit(')', 1)[1].split()
+        except OSError:
+            continue
+        children.setdefault(int(fields[1]), []).append(int(stat.parent.name))
+    found, todo = set(), [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.add(child)
+            todo.append(child)
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        return Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()[0] != 'Z'
+    except OSError:
+        return False
+
+
+@pytest.mark.graph
+@pytest.mark.parametrize('through', ['graph', 'graph-single'])
+def test_ctrl_c_of_a_campaign_through_the_graph_stops_its_graphs(toy, tmp_path, through):
+    # The terminal's Ctrl-C reaches the campaign's process group: the driver and its workers,
+    # not the graphs (their own sessions); the graphs must stop all the same.
+    command = [sys.executable, '-m', 'assembly_rigs.campaign', 'run', '--task', toy,
+               '--trials', '4', '--set', 'press_force_n=20', '--through', through,
+               '--out', str(tmp_path / 'c'), '--no-progress']
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                               text=True, start_new_session=True)
+    graphs = set()
+    try:
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not graphs:
+            graphs = {p for p in descendants(process.pid)
+                      if b'assembly_rigs.bringup' in Path(f'/proc/{p}/cmdline').read_bytes()}
+            time.sleep(0.05)
+        assert graphs, 'no trial started its graph'
+        time.sleep(1.0)
+        graphs |= descendants(process.pid) - {process.pid}
+        os.killpg(process.pid, signal.SIGINT)
+        out, _ = process.communicate(timeout=60)
+        assert process.returncode == 130, out
+        assert 'Traceback' not in out and 'campaign resume' in out
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and any(alive(p) for p in graphs):
+            time.sleep(0.1)
+        assert not [p for p in graphs if alive(p)], 'processes of the graphs ran on'
+    finally:
+        process.kill()
+        for pid in graphs:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
 
 
 @pytest.mark.unit

@@ -263,3 +263,30 @@ def test_a_graph_stops_itself_when_its_harness_is_killed(args, client_for):
         harness.kill()
         if pgid is not None and group_alive(pgid):
             os.killpg(pgid, signal.SIGKILL)
+
+
+def test_a_graph_that_cannot_start_is_reported_at_once(tmp_path):
+    # Waiting on a graph that has ended: the caller learns it at once, with the node's reason
+    # from the graph's log (demo, campaigns), not after the start's two minutes.
+    from assembly_rigs.demo import why_it_ended
+    from assembly_rigs.graph import GraphExited, start_assembly, wait_result
+    params = tmp_path / 'bad.yaml'
+    params.write_text('adept_sim:\n  ros__parameters:\n    clock_period_steps: 0\n')
+    log = tmp_path / 'graph.log'
+    domain = isolated_domain_id()
+    with GraphProcess(domain_id=domain, args=['--params-file', str(params)],
+                      log_path=str(log)) as graph:
+        client = make_client(domain, lockstep_topics=False)
+        try:
+            start = time.monotonic()
+            with pytest.raises(GraphExited, match=r'the graph exited \(code 1\) before the '
+                               'assembly started'):
+                start_assembly(client, '/assembly/start_peg_in_hole', 120.0, graph)
+            assert time.monotonic() - start < 30.0
+            with pytest.raises(GraphExited, match="before the assembly's result"):
+                wait_result(client, 60.0, graph)
+        finally:
+            client.close()
+    reason = why_it_ended(str(log))
+    assert 'adept_sim: cannot start' in reason and 'clock_period_steps' in reason, reason
+    assert 'bringup: adept_sim exited with code 1' in reason, reason
