@@ -3,9 +3,9 @@
 A parameter set (an assembly's `<task>.*` parameters, a fixture's variants) is a frozen
 dataclass deriving from ParamSet; each field carries its description, and optionally a range
 or choices, through param(). ParamSet.create(**values) refuses unknown names, coerces ROS
-values (int for float, sequences for tuples) and validates; nodes declare the fields as ROS
-parameters from the same description (adept_common.ros.params), so node, offline runner and
-campaign validate alike.
+values (int for float, sequences for tuples, a double array's ints to floats) and validates;
+nodes declare the fields as ROS parameters from the same description
+(adept_common.ros.params), so node, offline runner and campaign validate alike.
 """
 
 from dataclasses import dataclass, field, fields
@@ -34,19 +34,23 @@ class ParamSet:
     @classmethod
     def create(cls, **values) -> 'ParamSet':
         """Validate and build; unknown names, wrong types and out-of-range values are errors."""
+        params = cls(**cls.coerce(**values))
+        for f in fields(cls):
+            _check_metadata(f, getattr(params, f.name))
+        params.validate()
+        return params
+
+    @classmethod
+    def coerce(cls, **values) -> dict:
+        """Return the values typed as the fields are (not yet validated); unknown names fail."""
         known = {f.name: f for f in fields(cls)}
         unknown = sorted(set(values) - set(known))
         if unknown:
             raise ParamError(f"unknown {cls.label()} parameter(s): {', '.join(unknown)}")
         defaults = cls()
-        coerced = {}
-        for name, value in values.items():
-            coerced[name] = _coerce(name, value, getattr(defaults, name))
-        params = cls(**coerced)
-        for f in fields(cls):
-            _check_metadata(f, getattr(params, f.name))
-        params.validate()
-        return params
+        return {name: _coerce(name, value, getattr(defaults, name),
+                              known[name].metadata.get('array'))
+                for name, value in values.items()}
 
     @classmethod
     def label(cls) -> str:
@@ -62,7 +66,7 @@ class ParamSet:
                 for f in fields(self)}
 
 
-def _coerce(name: str, value, default):
+def _coerce(name: str, value, default, array: str = None):
     if isinstance(default, bool):
         if not isinstance(value, bool):
             raise ParamError(f'{name} must be true or false, got {value!r}')
@@ -86,9 +90,13 @@ def _coerce(name: str, value, default):
         if isinstance(value, (str, bytes)):
             raise ParamError(f'{name} must be a list, got {value!r}')
         try:
-            return tuple(value)
+            items = tuple(value)
         except TypeError:
             raise ParamError(f'{name} must be a list, got {value!r}') from None
+        if (array or 'double') == 'double':      # as the nodes declare it: DOUBLE_ARRAY
+            items = tuple(float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                          for v in items)
+        return items
     return value
 
 

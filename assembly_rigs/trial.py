@@ -15,7 +15,7 @@ import time
 
 import numpy as np
 
-from adept_common.params import field_specs, ParamError
+from adept_common.params import ParamError
 from adept_common.robot import HOME_Q
 from adept_common.timebase import ns_to_seconds, seconds_to_ns
 from adept_nac.admittance import AdmittanceGains, default_gains, ForceOverride
@@ -65,28 +65,15 @@ def ros_values(task: str, values: dict) -> tuple:
     """split_params with each value typed as the nodes declare it (20 -> 20.0 for a double).
 
     A parameter file's 20 is an INTEGER, which a node refuses for a DOUBLE parameter (and
-    then cannot start), where ParamSet.create coerces it; so are a double array's integers.
+    then cannot start); ParamSet.coerce types them as ParamSet.create does (tuples as lists).
     """
     spec, fixture_spec = load(task)
     fixture_values, assembly_values = split_params(task, values)
-    return (_as_declared(fixture_spec.params, fixture_values),
-            _as_declared(spec.params, assembly_values))
 
-
-def _as_declared(cls, values: dict) -> dict:
-    declared = {name: (default, meta) for name, default, meta in field_specs(cls)}
-    typed = {}
-    for name, value in values.items():
-        default, meta = declared[name]
-        if isinstance(default, float) and isinstance(value, int) \
-                and not isinstance(value, bool):
-            value = float(value)
-        elif (isinstance(default, tuple) or default is None) and value is not None \
-                and (meta.get('array') or 'double') == 'double':
-            value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
-                     for v in value]
-        typed[name] = list(value) if isinstance(value, tuple) else value
-    return typed
+    def typed(cls, named: dict) -> dict:
+        return {name: list(v) if isinstance(v, tuple) else v
+                for name, v in cls.coerce(**named).items()}
+    return typed(fixture_spec.params, fixture_values), typed(spec.params, assembly_values)
 
 
 def validate(task: str, values: dict) -> tuple:
