@@ -330,7 +330,9 @@ class RecorderNode(Node):
         writer, self.writer = self.writer, None
         self.ending, self.file_stamps = None, {}
         writer.close()
-        self.get_logger().info(f'closed {writer.path}: {writer.count} messages')
+        self.get_logger().info(f'closed {writer.path}: {writer.count} messages '
+                               f'({sum(self.received.values())} received on '
+                               f'{len(self.subscribed)} topics since the start)')
 
     # --- services --------------------------------------------------------------------------
     def _on_start(self, request, response):
@@ -369,6 +371,7 @@ class RecorderNode(Node):
         values = {'state': state, 'file': self.files[-1] if self.files else '',
                   'topics': len(self.subscribed), 'received': sum(self.received.values()),
                   'written': sum(self.written.values()), 'write_errors': self.errors,
+                  'held_for_clock': len(self.before_clock),
                   'files': len(self.files)}
         publish_diagnostics(self, self.diag_pub, diagnostic_status(
             self, level=level, message=state, values=values))
@@ -386,6 +389,10 @@ class RecorderNode(Node):
             previous = {s: signal.signal(s, signal.SIG_IGN)
                         for s in (signal.SIGINT, signal.SIGTERM)}
         try:
+            if self.before_clock:
+                self.get_logger().warning(
+                    f'{len(self.before_clock)} messages received before any /clock were not '
+                    'written: the recording clock never started (no /clock publisher?)')
             self._close()
         finally:
             for sig, handler in (previous or {}).items():

@@ -46,6 +46,9 @@ bag_recorder:
         client = make_client(domain, lockstep_topics=False)
         try:
             assert wait_for(lambda: client.task is not None, client, 60.0)
+            # The recorder is part of what is tested: it must be writing before the start.
+            assert wait_for(lambda: recorder_writing(client), client, 30.0), \
+                (client.diagnostics.get('/bag_recorder'), graph_log(tmp_path))
             start_assembly(client, '/assembly/start_press_release', 90.0)
             assert wait_for(lambda: client.assembly_state == 'PRESS', client, 60.0), \
                 client.assembly_state
@@ -57,7 +60,7 @@ bag_recorder:
         code = graph.process.wait(timeout=60)
     finally:
         graph.stop()
-    log = (tmp_path / 'graph.log').read_text()
+    log = graph_log(tmp_path)
     assert code == 1 and 'bringup: ft_sensor exited with code -9' in log, log[-2000:]
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import String
@@ -65,6 +68,15 @@ bag_recorder:
                for path in sorted(bags.rglob('*.mcap'))
                for m in read_messages(path, topics=['/assembly/result'])]
     final = [r for r in results if r.get('outcome') is not None]
-    assert final, results
+    assert final, (results, log[-2000:])
     assert final[-1]['outcome'] == 'failed'
     assert final[-1]['reason'] == 'ft_sensor exited with code -9'
+
+
+def recorder_writing(client) -> bool:
+    """Whether the recorder's diagnostics report messages written to its bag."""
+    return int(client.diagnostics.get('/bag_recorder', {}).get('written', 0)) > 0
+
+
+def graph_log(tmp_path) -> str:
+    return (tmp_path / 'graph.log').read_text()
