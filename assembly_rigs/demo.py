@@ -20,7 +20,8 @@ from adept_common.params import ParamError
 from adept_common.resources import ResourceNotFound, share_file
 from assembly_records.bag import bag_info
 from assembly_rigs.graph import (complete_bags, GraphExited, GraphProcess, isolated_domain_id,
-                                 make_client, start_assembly, wait_bags, wait_result)
+                                 make_client, start_assembly, wait_bags, wait_recorder,
+                                 wait_result)
 from assembly_rigs.trial import ros_values, validate
 
 # The main job's assembly (README's `make demo`).
@@ -113,6 +114,8 @@ def run(task: str = DEFAULT_TASK, *, seed: int = 0, values: dict = None,
                 before = set(complete_bags(bag_dir)) if bag_dir and os.path.isdir(bag_dir) \
                     else set()
                 try:
+                    if bag_dir is not None:     # a recording from the assembly's first step
+                        wait_recorder(client, 60.0, graph)
                     print(start_assembly(client, f'/assembly/start_{task}', 120.0, graph),
                           flush=True)
                     started = time.monotonic()

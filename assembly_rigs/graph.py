@@ -176,6 +176,36 @@ def start_assembly(client, service: str, timeout_s: float, graph=None) -> str:
     raise RuntimeError(f'the assembly did not start: {message}')
 
 
+def recorder_receiving(client) -> bool:
+    """Whether bag_recorder's diagnostics report messages taken on its recording clock.
+
+    Its subscriptions showing in the graph is not enough: the publishers must have matched
+    them too, which can come later (a recording started before then misses its first steps).
+    """
+    values = client.diagnostics.get(_recorder_status())
+    return values is not None \
+        and int(values.get('received', 0)) > int(values.get('held_for_clock', 0))
+
+
+def wait_recorder(client, timeout_s: float, graph=None) -> None:
+    """Spin until bag_recorder receives (recorder_receiving); RuntimeError at the timeout.
+
+    graph (a GraphProcess): GraphExited as soon as it has ended.
+    """
+    deadline = time.monotonic() + timeout_s
+    while not recorder_receiving(client):
+        _check_running(graph, 'before the recorder received anything')
+        if time.monotonic() > deadline:
+            raise RuntimeError(f'the recorder received nothing within {timeout_s:g} s (its '
+                               f'diagnostics: {client.diagnostics.get(_recorder_status())})')
+        wait_for(lambda: recorder_receiving(client), client, 0.5)
+
+
+def _recorder_status() -> str:
+    from assembly_rigs.bringup import RECORDER
+    return f'/{RECORDER[0]}'
+
+
 def wait_result(client, timeout_s: float, graph=None):
     """Spin until /assembly/result carries an outcome; return it (None on timeout).
 

@@ -15,7 +15,7 @@ import pytest
 
 from assembly_records.bag import read_messages
 from assembly_rigs.graph import (GraphProcess, isolated_domain_id, make_client,
-                                 start_assembly, wait_for)
+                                 start_assembly, wait_for, wait_recorder)
 
 pytestmark = pytest.mark.graph
 
@@ -46,9 +46,7 @@ bag_recorder:
         client = make_client(domain, lockstep_topics=False)
         try:
             assert wait_for(lambda: client.task is not None, client, 60.0)
-            # The recorder is part of what is tested: it must be writing before the start.
-            assert wait_for(lambda: recorder_writing(client), client, 30.0), \
-                (client.diagnostics.get('/bag_recorder'), graph_log(tmp_path))
+            wait_recorder(client, 30.0, graph)   # the recorder is part of what is tested
             start_assembly(client, '/assembly/start_press_release', 90.0)
             assert wait_for(lambda: client.assembly_state == 'PRESS', client, 60.0), \
                 client.assembly_state
@@ -71,11 +69,6 @@ bag_recorder:
     assert final, (results, log[-2000:])
     assert final[-1]['outcome'] == 'failed'
     assert final[-1]['reason'] == 'ft_sensor exited with code -9'
-
-
-def recorder_writing(client) -> bool:
-    """Whether the recorder's diagnostics report messages written to its bag."""
-    return int(client.diagnostics.get('/bag_recorder', {}).get('written', 0)) > 0
 
 
 def graph_log(tmp_path) -> str:

@@ -1,0 +1,65 @@
+"""Waiting on a graph: the recorder must take messages before a recorded assembly starts."""
+
+import time
+
+import pytest
+
+from assembly_rigs.graph import GraphExited, recorder_receiving, wait_recorder
+
+pytestmark = pytest.mark.unit
+
+
+class FakeClient:
+    """Diagnostics that change after a number of spins (the graph's 1 Hz reports)."""
+
+    def __init__(self, reports=(), every: int = 3) -> None:
+        self.diagnostics = {}
+        self.reports = list(reports)
+        self.every = every
+        self.spins = 0
+
+    def spin_once(self, timeout_s: float) -> None:
+        time.sleep(min(timeout_s, 0.005))
+        self.spins += 1
+        if self.reports and self.spins % self.every == 0:
+            self.diagnostics['/bag_recorder'] = self.reports.pop(0)
+
+
+class DeadGraph:
+    class process:
+        returncode = 1
+
+    def alive(self) -> bool:
+        return False
+
+
+def test_the_recorder_counts_as_receiving_once_it_takes_messages_on_its_clock():
+    client = FakeClient()
+    assert not recorder_receiving(client)                       # no report yet
+    client.diagnostics['/bag_recorder'] = {'received': '0', 'held_for_clock': '0'}
+    assert not recorder_receiving(client)
+    client.diagnostics['/bag_recorder'] = {'received': '40', 'held_for_clock': '40'}
+    assert not recorder_receiving(client)                       # all waiting for /clock
+    client.diagnostics['/bag_recorder'] = {'received': '41', 'held_for_clock': '0'}
+    assert recorder_receiving(client)
+
+
+def test_wait_recorder_returns_when_the_recorder_receives():
+    client = FakeClient([{'received': '0', 'held_for_clock': '0'},
+                         {'received': '12', 'held_for_clock': '12'},
+                         {'received': '900', 'held_for_clock': '0'}])
+    wait_recorder(client, 10.0)
+    assert client.diagnostics['/bag_recorder']['received'] == '900' and not client.reports
+
+
+def test_wait_recorder_gives_up_with_what_the_recorder_reported():
+    client = FakeClient([{'received': '0', 'held_for_clock': '0'}], every=1)
+    start = time.monotonic()
+    with pytest.raises(RuntimeError, match=r"received nothing within 0.3 s .*'received': '0'"):
+        wait_recorder(client, 0.3)
+    assert time.monotonic() - start < 5.0
+
+
+def test_wait_recorder_stops_at_once_when_the_graph_has_ended():
+    with pytest.raises(GraphExited, match=r'exited \(code 1\) before the recorder received'):
+        wait_recorder(FakeClient(), 60.0, DeadGraph())
