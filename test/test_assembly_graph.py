@@ -13,7 +13,8 @@ from adept_common.resources import share_file
 from assembly_records import bag_cli
 from assembly_records.bag import bag_info
 from assembly_rigs.graph import (GraphProcess, isolated_domain_id, make_client,
-                                 start_assembly, wait_bags, wait_for, wait_result)
+                                 start_assembly, wait_bags, wait_for, wait_recorder,
+                                 wait_result)
 
 pytestmark = pytest.mark.graph
 
@@ -50,6 +51,7 @@ def assembled(tmp_path_factory):
     with graph:
         client = make_client(domain, lockstep_topics=False)
         try:
+            wait_recorder(client, 60.0)
             message = start_assembly(client, '/assembly/start_peg_in_hole', 120.0)
             again = client.call('/assembly/start_peg_in_hole')
             result = wait_result(client, 300.0)

@@ -10,7 +10,7 @@ import pytest
 
 from assembly_records.bag import read_messages
 from assembly_rigs.graph import (complete_bags, GraphProcess, isolated_domain_id, make_client,
-                                 start_assembly, wait_for, wait_result)
+                                 start_assembly, wait_for, wait_recorder, wait_result)
 
 pytestmark = pytest.mark.graph
 
@@ -76,6 +76,7 @@ bag_recorder:
             # 0.2 s): a ram started at once trips within 0.5 s of sim time, a short bag.
             assert wait_for(lambda: int(client.diagnostics.get('/adept_sim', {}).get(
                 'step', 0)) > 1500, client, 60.0)
+            wait_recorder(client, 30.0)
             start_assembly(client, '/assembly/start_wall_ram', 90.0)
             result = wait_result(client, 60.0)
             assert result is not None, (tmp_path / 'graph.log').read_text()[-2000:]
