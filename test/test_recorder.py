@@ -190,3 +190,53 @@ def test_an_assembly_file_waits_for_the_last_step_of_its_live_streams(ros, tmp_p
                      for m in read_messages(path, topics=['/js'])]
         assert positions == [float(ms) for ms in steps], path
         assert json.loads(bag_info(path)['metadata']['assembly_result']['seed']) > 0
+
+
+def test_messages_before_the_first_clock_are_held_reported_then_written(ros, tmp_path):
+    """On sim time nothing is written before a /clock; diagnostics say how much waits."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+
+    from assembly_records.recorder_node import RecorderNode
+    recorder = RecorderNode(parameter_overrides=[
+        Parameter('output', value=str(tmp_path)), Parameter('name', value='held'),
+        Parameter('use_sim_time', value=True), Parameter('topics', value=['/js', '/clock']),
+        Parameter('discovery_period_s', value=0.1)])
+    source = Node('source')
+    joints = source.create_publisher(JointState, '/js', 100)
+    clock = source.create_publisher(Clock, '/clock', 10)
+    reports = []
+    source.create_subscription(DiagnosticArray, '/diagnostics', lambda msg: reports.extend(
+        {kv.key: kv.value for kv in s.values} for s in msg.status
+        if s.name == '/bag_recorder'), 10)
+    executor = EventsExecutor()
+    executor.add_node(recorder)
+    executor.add_node(source)
+    try:
+        assert spin_until(executor, lambda: '/js' in recorder.subscribed
+                          and joints.get_subscription_count() > 0)
+        for k in range(5):
+            joints.publish(JointState(name=['j'], position=[float(k)]))
+        assert spin_until(executor, lambda: recorder.received['/js'] == 5)
+        assert recorder.written['/js'] == 0
+        reports.clear()
+        assert spin_until(executor, lambda: bool(reports), 3.0)
+        assert reports[-1]['held_for_clock'] == '5' and reports[-1]['received'] == '5'
+        assert reports[-1]['written'] == '0'
+        assert spin_until(executor, lambda: '/clock' in recorder.subscribed
+                          and clock.get_subscription_count() >= 2)   # its own and the raw
+        msg = Clock()
+        msg.clock.sec = 2
+        clock.publish(msg)
+        assert spin_until(executor, lambda: recorder.written['/js'] == 5)
+        reports.clear()
+        assert spin_until(executor, lambda: bool(reports), 3.0)
+        assert reports[-1]['held_for_clock'] == '0'
+    finally:
+        executor.shutdown()
+        files = [tmp_path / os.path.basename(f) for f in recorder.files]
+        recorder.destroy_node()
+        source.destroy_node()
+    # Received "now" as far as the recording clock knows: at the first /clock's time.
+    stamps = [m.log_time_ns for m in read_messages(files[0], topics=['/js'])]
+    assert len(stamps) == 5 and all(2_000_000_000 <= t < 2_010_000_000 for t in stamps)
