@@ -40,6 +40,8 @@ from adept_common.params import ParamError
 
 RESULTS = 'results.jsonl'
 THROUGH = ('offline', 'graph', 'graph-single')
+THROUGH_HELP = ('offline (default); graph: a process per node; '
+                'graph-single: the graph in one process')
 ENGINES = ('local', 'ray')
 
 
@@ -627,9 +629,7 @@ def main(argv=None) -> None:
     p.add_argument('--set', action='append', metavar='NAME=VALUE', help='a fixed value')
     p.add_argument('--trials', type=int, default=10)
     p.add_argument('--seed', type=int, default=0, help='first seed (default 0)')
-    p.add_argument('--through', choices=THROUGH, default='offline',
-                   help='offline (default); graph: a process per node; '
-                   'graph-single: the graph in one process')
+    p.add_argument('--through', choices=THROUGH, default='offline', help=THROUGH_HELP)
     _engine_args(p)
     p = sub.add_parser('resume', help='finish an interrupted campaign folder')
     p.add_argument('folder')
@@ -641,9 +641,7 @@ def main(argv=None) -> None:
     p.add_argument('--list', action='store_true', help='the reproductions and their state')
     p.add_argument('--trials', type=int, help="trials per row instead of the thesis' counts")
     p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--through', choices=THROUGH, default='offline',
-                   help='offline (default); graph: a process per node; '
-                   'graph-single: the graph in one process')
+    p.add_argument('--through', choices=THROUGH, default='offline', help=THROUGH_HELP)
     _engine_args(p)
     args = parser.parse_args(argv)
     try:
