@@ -28,8 +28,9 @@ class StampSync:
         self.fresh.add(name)
         if len(self.latest) < len(self.names):
             return
-        if any(s != stamp_ns for s, _ in self.latest.values()):
-            return
+        for stamp, _ in self.latest.values():      # a loop, not any() over a generator:
+            if stamp != stamp_ns:                   # the one-process graph puts 6 per step
+                return
         if stamp_ns != self.last_fired_ns:
             self.last_fired_ns = stamp_ns
             self.fresh.clear()

@@ -91,6 +91,30 @@ def test_encoded_bytes_are_decoded_once_for_layouts_of_the_same_template():
                               effort=4).decode(data) is None
 
 
+doubles = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@given(st.integers(-2**31 * 10**9, 2**31 * 10**9 - 1),
+       st.lists(doubles, min_size=4, max_size=4), st.lists(doubles, min_size=6, max_size=6),
+       st.booleans())
+def test_bytes_from_encode_decode_like_the_same_bytes_off_the_wire(stamp, joints, wrench,
+                                                                   with_effort):
+    # In one process a reader decodes encode()'s Cdr from what encode kept, not from the
+    # bytes: it must give what the bytes say, bit for bit (NaN payloads and signed zeros).
+    for layout, values in (
+            (joint_state_layout(NAMES, position=4, velocity=0, effort=4 if with_effort else 0),
+             {'position': joints, 'velocity': [], 'effort': joints[::-1] if with_effort
+              else []}),
+            (wrench_stamped_layout('base_link'), {'wrench': wrench})):
+        data = layout.encode(stamp, **values)
+        own, wire = layout.decode(data), layout.decode(bytes(data))
+        assert own[0] == wire[0] == stamp
+        assert own[1].keys() == wire[1].keys()
+        for name, array in own[1].items():
+            assert array.tobytes() == wire[1][name].tobytes()
+            assert not array.flags.writeable
+
+
 def test_encoded_bytes_decoded_on_the_bus_are_freed():
     # The values a Cdr remembers once decoded must not be views of its own bytes: a numpy
     # array's base is invisible to the garbage collector, so the cycle bytes -> values ->

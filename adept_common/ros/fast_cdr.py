@@ -62,9 +62,15 @@ class _Writer:
 
 
 class Cdr(bytes):
-    """CDR bytes from FixedLayout.encode: remembers its layout and, once decoded, the values."""
+    """CDR bytes from FixedLayout.encode: remembers its layout, stamp and blocks' bytes.
+
+    Once decoded, also the values: read-only arrays over the blocks' own bytes objects
+    (not views of these bytes, see FixedLayout.decode).
+    """
 
     layout = None
+    stamp_ns = None
+    blocks = None
     decoded = None
 
 
@@ -96,54 +102,51 @@ class FixedLayout:
 
     def encode(self, stamp_ns: int, **values) -> Cdr:
         """Serialize a message with this stamp and these doubles (every block given)."""
-        parts = []
+        parts, blocks = [], {}
+        stamp_ns = int(stamp_ns)
         for constant, name, size in self._pieces:
             parts.append(constant)
             if name is None:
-                parts.append(_STAMP.pack(*divmod(int(stamp_ns), NANOSECONDS)))
+                parts.append(_STAMP.pack(*divmod(stamp_ns, NANOSECONDS)))
                 continue
             block = np.asarray(values[name], '<f8')
             if block.nbytes != size or block.ndim != 1:
                 raise ValueError(f'{name}: {size // 8} doubles expected, got shape '
                                  f'{block.shape}')
-            parts.append(block.tobytes())
+            blocks[name] = block.tobytes()
+            parts.append(blocks[name])
         parts.append(self._tail)
         data = Cdr(b''.join(parts))
-        data.layout = self
+        data.layout, data.stamp_ns, data.blocks = self, stamp_ns, blocks
         return data
 
     def decode(self, data: bytes) -> Optional[tuple]:
         """Return (stamp_ns, {block: float64 array}) if the message has this layout, else None.
 
-        The arrays are read-only: views of the bytes, or for bytes from encode() copies that
-        they remember, decoded once for every layout with the same template (the
-        intra-process bus's subscribers share them).
+        The arrays are read-only: views of the bytes, or for bytes from encode() views of
+        the blocks' bytes that encode kept, made once for every layout with the same
+        template (the intra-process bus's subscribers share them).
         """
-        own = type(data) is Cdr and (data.layout is self
-                                     or data.layout.template == self.template)
-        if own:
-            if data.decoded is not None:
-                return data.decoded[0], dict(data.decoded[1])
-        else:
-            if len(data) < len(self.template):     # serializers may append a few spare bytes
+        if type(data) is Cdr and (data.layout is self
+                                  or data.layout.template == self.template):
+            if data.decoded is None:
+                # Views of the blocks' own bytes objects, not of data: a view's base (data)
+                # is invisible to the garbage collector, and data -> values -> data would
+                # never be freed (every message of the one-process graph was kept: 6.5 MB/s).
+                blocks = data.blocks
+                data.decoded = data.stamp_ns, {
+                    name: np.frombuffer(blocks.get(name, b''), '<f8')
+                    for name in self.blocks}
+            return data.decoded[0], dict(data.decoded[1])
+        if len(data) < len(self.template):     # serializers may append a few spare bytes
+            return None
+        for offset, expected in self.constants:
+            if data[offset:offset + len(expected)] != expected:
                 return None
-            for offset, expected in self.constants:
-                if data[offset:offset + len(expected)] != expected:
-                    return None
         sec, nanosec = _STAMP.unpack_from(data, self.stamp_offset)
-        decoded = sec * NANOSECONDS + nanosec, {
+        return sec * NANOSECONDS + nanosec, {
             name: np.frombuffer(data, '<f8', count, offset)
             for name, (offset, count) in self.blocks.items()}
-        if own:
-            # Remembered values are read-only copies, not views: a view's base (these bytes)
-            # is invisible to the garbage collector, and bytes -> values -> bytes would
-            # never be freed (every message of the one-process graph was kept: 6.5 MB/s).
-            for name, array in decoded[1].items():
-                array = array.copy()
-                array.flags.writeable = False
-                decoded[1][name] = array
-            data.decoded = decoded[0], dict(decoded[1])
-        return decoded
 
 
 def _header(writer: _Writer, frame_id: str) -> int:
