@@ -58,7 +58,7 @@ bag_recorder:
         code = graph.process.wait(timeout=60)
     finally:
         graph.stop()
-    log = graph_log(tmp_path)
+    log = (tmp_path / 'graph.log').read_text()
     assert code == 1 and 'bringup: ft_sensor exited with code -9' in log, log[-2000:]
     from rclpy.serialization import deserialize_message
     from std_msgs.msg import String
@@ -69,7 +69,3 @@ bag_recorder:
     assert final, (results, log[-2000:])
     assert final[-1]['outcome'] == 'failed'
     assert final[-1]['reason'] == 'ft_sensor exited with code -9'
-
-
-def graph_log(tmp_path) -> str:
-    return (tmp_path / 'graph.log').read_text()
