@@ -26,7 +26,7 @@ from adept_common.ros.messages import (all_finite, arm_values, decode_wrench, fi
                                        parse_joint_state, stamp_to_ns, yaw_of)
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S, wall_timer)
-from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_PUB_QOS
+from adept_common.ros.qos import LATCHED_QOS
 from adept_common.stamp_sync import StampSync
 from adept_nac.admittance import (AdmittanceGains, DEFAULT_ADMITTANCE, default_gains,
                                   ForceOverride)
@@ -87,9 +87,8 @@ class ControllerNode(Node):
                 raise ValueError(f'initial_target: {reason}')
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.cmd_pub = lockstep_publisher(self, JointState, '/joint_commands', intra_process)
-        self.state_pub = self.create_publisher(JointState, '/nac/state', LOCKSTEP_PUB_QOS)
-        self.virtual_pub = self.create_publisher(WrenchStamped, '/nac/virtual_wrench',
-                                                 LOCKSTEP_PUB_QOS)
+        self.state_pub = lockstep_publisher(self, JointState, '/nac/state')
+        self.virtual_pub = lockstep_publisher(self, WrenchStamped, '/nac/virtual_wrench')
         self.mode_pub = self.create_publisher(String, '/nac/mode', LATCHED_QOS)
         self.diag_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         self.sync = StampSync(('joints', 'wrench'), self._on_step, repeat=self._republish)

@@ -40,7 +40,7 @@ from adept_common.ros.messages import arm_values, finite_array, joint_order, sta
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S)
 from adept_common.ros.params import declare_param_set, param_set_values
-from adept_common.ros.qos import LATCHED_QOS, LOCKSTEP_PUB_QOS
+from adept_common.ros.qos import LATCHED_QOS
 from adept_common.timebase import seconds_to_ns, split_ns
 from adept_sim.fixtures import FixtureError
 from adept_sim.gate import CLOCK_MODES, CommandGate, LOCKSTEP
@@ -130,7 +130,7 @@ class SimNode(Node):
         self.dt_ns = seconds_to_ns(self.get_parameter('dt_s').value)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self.clock_pub = self.create_publisher(Clock, '/clock', LOCKSTEP_PUB_QOS)
+        self.clock_pub = lockstep_publisher(self, Clock, '/clock')
         # With an intra-process bus (bringup --single-process) the lockstep topics between
         # this process's nodes skip the middleware (adept_common.ros.intra_process).
         self.joint_pub = lockstep_publisher(self, JointState, '/joint_states', intra_process)

@@ -4,14 +4,17 @@ import time
 
 import pytest
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
+from std_msgs.msg import String
 
 from adept_common.ros.intra_process import (BusPublisher, IntraProcessBus, lockstep_publisher,
-                                            lockstep_subscription)
+                                            lockstep_subscription, RawPublisher)
+from adept_common.ros.qos import LOCKSTEP_QOS
 
 pytestmark = pytest.mark.unit
 
@@ -183,3 +186,25 @@ def test_without_a_bus_the_lockstep_topics_are_plain_middleware_endpoints(ros):
         assert not isinstance(other, BusPublisher)
     finally:
         node.destroy_node()
+
+
+def test_a_raw_publisher_writes_bytes_and_messages_counts_readers_and_refuses_the_rest(graph):
+    node, bus, executor = graph
+    publisher = lockstep_publisher(node, JointState, '/nac/state', bus)   # not on the bus
+    assert isinstance(publisher, RawPublisher) and publisher.get_subscription_count() == 0
+    received = []
+    node.create_subscription(JointState, '/nac/state', received.append, LOCKSTEP_QOS, raw=True)
+    assert spin_until(executor, lambda: publisher.get_subscription_count() == 1)
+    message = JointState(name=['joint1'], position=[0.5])
+    data = serialize_message(message)
+    publisher.publish(data)
+    publisher.publish(message)                   # a message object: serialized by rclpy
+    assert spin_until(executor, lambda: len(received) == 2)
+    assert received[0] == data                   # the bytes as given
+    assert deserialize_message(received[1], JointState) == message   # (padding unzeroed)
+    for wrong in (bytearray(data), String(data='x')):     # what rclpy's publish refuses
+        with pytest.raises(TypeError):
+            publisher.publish(wrong)
+    node.destroy_publisher(publisher.publisher)
+    with pytest.raises(RCLError, match='publisher pointer is invalid'):   # no crash
+        publisher.publish(data)

@@ -107,11 +107,37 @@ class IntraProcessBus:
             raise self.failure
 
 
+class RawPublisher:
+    """An rclpy publisher of CDR bytes that calls its handle directly.
+
+    rclpy's Publisher.publish and get_subscription_count enter the handle's context and
+    check the message's type on every call: 1.7 us for a subscription count where the
+    handle's own method takes 0.4 (this machine). A lockstep node publishes and counts
+    several times per 1 kHz step. Single-threaded executors only (the context guards
+    against a destruction from another thread); a destroyed publisher raises RCLError.
+    Message objects still go through rclpy's publish (its type check).
+    """
+
+    def __init__(self, publisher) -> None:
+        self.publisher = publisher
+        self.topic_name = publisher.topic_name
+        handle = publisher.handle
+        self.get_subscription_count = handle.get_subscription_count
+        self._publish_raw = handle.publish_raw
+
+    def publish(self, msg) -> None:
+        """Publish CDR bytes, or a message of the publisher's type."""
+        if isinstance(msg, bytes):
+            self._publish_raw(msg)
+        else:
+            self.publisher.publish(msg)
+
+
 class BusPublisher:
     """A lockstep publisher: the bus's subscribers always, the middleware's when matched."""
 
     def __init__(self, node: Node, msg_type, topic: str, bus: IntraProcessBus) -> None:
-        self._publisher = node.create_publisher(msg_type, topic, LOCKSTEP_PUB_QOS)
+        self._publisher = RawPublisher(node.create_publisher(msg_type, topic, LOCKSTEP_PUB_QOS))
         self._bus = bus
         self.topic_name = topic
 
@@ -128,10 +154,13 @@ class BusPublisher:
 
 
 def lockstep_publisher(node: Node, msg_type, topic: str, bus: IntraProcessBus = None):
-    """Create a lockstep topic's publisher: on the bus when there is one that carries it."""
+    """Create a publisher of a 1 kHz topic: on the bus when there is one that carries it.
+
+    Otherwise a RawPublisher on the middleware (lockstep QoS).
+    """
     if bus is not None and topic in BUS_TOPICS:
         return BusPublisher(node, msg_type, topic, bus)
-    return node.create_publisher(msg_type, topic, LOCKSTEP_PUB_QOS)
+    return RawPublisher(node.create_publisher(msg_type, topic, LOCKSTEP_PUB_QOS))
 
 
 def lockstep_subscription(node: Node, msg_type, topic: str, callback: Callable[[bytes], None],
