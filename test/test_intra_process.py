@@ -77,6 +77,48 @@ def test_subscribers_get_each_message_in_order_and_one_event_delivers_one_step(g
     assert log[5:] == [('first', b'next state'), ('second', b'next state')]
 
 
+class CountingExecutor:
+    """An executor's create_task, counted (the bus's only use of its executor)."""
+
+    def __init__(self, executor) -> None:
+        self.executor, self.tasks = executor, 0
+
+    def create_task(self, *args, **kwargs):
+        self.tasks += 1
+        return self.executor.create_task(*args, **kwargs)
+
+
+def test_a_chain_runs_in_one_task_resumed_behind_what_came_in_meanwhile(ros):
+    node = rclpy.create_node('bus_task_test')
+    executor = EventsExecutor()
+    executor.add_node(node)
+    counting = CountingExecutor(executor)
+    bus = IntraProcessBus()
+    bus.attach(counting)
+    log = []
+
+    def chain(data):                   # one message per link, ten links
+        link = int(data)
+        log.append(link)
+        if link == 2:
+            executor.create_task(lambda: log.append('other'))
+        if link < 10:
+            bus.post('/joint_states', b'%d' % (link + 1))
+    bus.subscribe('/joint_states', chain)
+    try:
+        bus.post('/joint_states', b'1')
+        assert spin_until(executor, lambda: len(log) == 11)
+        # Four messages per event; the task created during the first event runs before the
+        # drain resumes, and the whole chain took one task.
+        assert log == [1, 2, 3, 4, 'other', 5, 6, 7, 8, 9, 10]
+        assert counting.tasks == 1
+        bus.post('/joint_states', b'10')          # the chain had ended: a new task
+        assert spin_until(executor, lambda: len(log) == 12) and counting.tasks == 2
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+
+
 def test_a_callbacks_exception_stops_the_bus_and_is_raised_to_the_spin_loop(graph):
     node, bus, executor = graph
     got = []

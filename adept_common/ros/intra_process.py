@@ -16,7 +16,9 @@ messages (one lockstep step's four: the state and raw wrench a step published, t
 it produced, the command), then hands the executor back, so services, parameters, timers,
 /clock and the supervisor's commands are served every step and the chain cannot recurse
 (one task per generation of the chain cost 3 tasks per step, 5% of the step in rclpy's
-Task). A task, not a timer: a timer of period 0, reset per generation, starved the
+Task). One task for a whole chain: a coroutine that yields after each step, which the
+executor resumes behind the events that came in meanwhile, where a new rclpy Task per step
+cost twice as much (9.5 against 4.6 us per step). A task, not a timer: a timer of period 0, reset per generation, starved the
 EventsExecutor's other timers (a 10 Hz wall timer fired 7 times in 6 s; the diagnostics and
 watchdogs run on such timers). Order is deterministic: per topic, subscribers in the order
 they subscribed.
@@ -28,6 +30,7 @@ only), and a publisher outside the process on a bus topic is not heard by the gr
 """
 
 from collections import deque
+import types
 from typing import Callable
 
 from rclpy.node import Node
@@ -39,6 +42,12 @@ from adept_common.ros.qos import LOCKSTEP_PUB_QOS, LOCKSTEP_QOS
 BUS_TOPICS = ('/joint_states', '/ft_sensor/raw', '/ft_sensor/wrench', '/joint_commands')
 # Messages delivered per executor event: a lockstep step publishes one on each bus topic.
 MESSAGES_PER_EVENT = len(BUS_TOPICS)
+
+
+@types.coroutine
+def _next_event():
+    """Suspend a coroutine task once: the executor resumes it in a later event."""
+    yield
 
 
 class IntraProcessBus:
@@ -80,9 +89,17 @@ class IntraProcessBus:
         self._scheduled = True
         self._executor.create_task(self._drain)
 
-    def _drain(self) -> None:
-        queue, subscribers = self._queue, self._subscribers
+    async def _drain(self) -> None:
         self._scheduled = True             # posts during the drain join it
+        while self._deliver_step():
+            await _next_event()
+        if self.failure is None:
+            self._scheduled = False
+        # else: stays scheduled, nothing more is delivered
+
+    def _deliver_step(self) -> bool:
+        """Deliver up to one step's messages; whether more wait (and nothing failed)."""
+        queue, subscribers = self._queue, self._subscribers
         try:
             for _ in range(MESSAGES_PER_EVENT):
                 if not queue:
@@ -96,10 +113,8 @@ class IntraProcessBus:
             # this rclpy); a subscription's callback would raise out of spin_once instead.
             self.failure = error
             queue.clear()
-            return                         # stays scheduled: nothing more is delivered
-        self._scheduled = False
-        if queue:
-            self._schedule()
+            return False
+        return bool(queue)
 
     def raise_failure(self) -> None:
         """Raise the exception a callback raised on the bus, if one did (the spin loop's)."""
