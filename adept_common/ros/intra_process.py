@@ -17,11 +17,11 @@ it produced, the command), then hands the executor back, so services, parameters
 /clock and the supervisor's commands are served every step and the chain cannot recurse
 (one task per generation of the chain cost 3 tasks per step, 5% of the step in rclpy's
 Task). One task for a whole chain: a coroutine that yields after each step, which the
-executor resumes behind the events that came in meanwhile, where a new rclpy Task per step
-cost twice as much (9.5 against 4.6 us per step). A task, not a timer: a timer of period 0, reset per generation, starved the
-EventsExecutor's other timers (a 10 Hz wall timer fired 7 times in 6 s; the diagnostics and
-watchdogs run on such timers). Order is deterministic: per topic, subscribers in the order
-they subscribed.
+executor resumes behind the events that came in meanwhile (a new rclpy Task per step cost
+9.5 against 4.6 us per step). A task, not a timer: a timer of period 0, reset per
+generation, starved the EventsExecutor's other timers (a 10 Hz wall timer fired 7 times in
+6 s; the diagnostics and watchdogs run on such timers). Order is deterministic: per
+topic, subscribers in the order they subscribed.
 
 What differs from the middleware (README "Single process"): the nodes' subscriptions to the
 bus topics are not endpoints of the ROS graph (`ros2 topic info` counts the outside readers
