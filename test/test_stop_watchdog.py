@@ -1,4 +1,5 @@
-"""A node that owns no file gives up a stop that hangs (StopRequest's give_up_after_s)."""
+"""StopRequest: a node that owns no file gives up a stop that hangs (give_up_after_s), and
+its running() follows the request and the context."""
 
 import os
 import signal
@@ -7,6 +8,8 @@ import sys
 import time
 
 import pytest
+
+from assembly_rigs.graph import isolated_domain_id
 
 pytestmark = pytest.mark.unit
 
@@ -70,3 +73,33 @@ def test_without_a_grace_the_hung_stop_waits():
     finally:
         process.kill()
         process.wait()
+
+
+RUNNING = """
+import rclpy
+from adept_common.ros.node import StopRequest
+stop = StopRequest()
+seen = [stop.running()]                   # before rclpy.init: no valid context
+rclpy.init()
+seen += [stop.running(), stop.running()]
+rclpy.shutdown()                          # the spin loop's context is gone
+seen.append(stop.running())
+rclpy.init()                              # a new default context
+seen.append(stop.running())
+rclpy.try_shutdown()
+seen.append(stop.running())
+rclpy.init()
+stop.event.set()                          # SIGINT or SIGTERM
+seen.append(stop.running())
+rclpy.shutdown()
+print(seen)
+"""
+
+
+def test_running_follows_the_stop_request_and_each_context_it_spins_on():
+    env = dict(os.environ, ROS_DOMAIN_ID=str(isolated_domain_id()),
+               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    done = subprocess.run([sys.executable, '-c', RUNNING], capture_output=True, text=True,
+                          env=env, timeout=60.0)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == str([False, True, True, False, True, False, False])

@@ -132,6 +132,7 @@ class StopRequest:
         self.give_up_after_s = give_up_after_s
         self.name = name
         self._armed = False
+        self._context_ok = False
 
     def install(self) -> 'StopRequest':
         """Handle SIGINT and SIGTERM by asking to stop (main thread only)."""
@@ -164,8 +165,24 @@ class StopRequest:
                                               file=sys.stderr)
 
     def running(self) -> bool:
-        """Whether to keep spinning: no stop asked and the context still valid."""
-        return not self.event.is_set() and rclpy.ok()
+        """Whether to keep spinning: no stop asked and the context still valid.
+
+        The spin loops ask once per event (1 kHz in lockstep): rclpy.ok() takes two locks
+        and the context's handle, 1.7 us, so the context's validity is kept from its
+        shutdown callback (0.14 us per call) and asked again only while it is not valid
+        (before rclpy.init, after a shutdown: a new default context then).
+        """
+        if self.event.is_set():
+            return False
+        if not self._context_ok:
+            context = rclpy.get_default_context()
+            self._context_ok = context.ok()
+            if self._context_ok:         # called at once if it shut down in between
+                context.on_shutdown(self._on_context_shutdown)
+        return self._context_ok
+
+    def _on_context_shutdown(self) -> None:
+        self._context_ok = False
 
 
 def spin_executor(executor, keep_running: Callable[[], bool], period_s: float = 0.1) -> None:
