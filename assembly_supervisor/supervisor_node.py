@@ -36,8 +36,9 @@ from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.intra_process import lockstep_subscription
 from adept_common.ros.messages import (decode_wrench, finite_array, parse_joint_state,
                                        set_header, set_yaw)
-from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
-                                   refuse, run_node, STOP_REASON_ENV, wall_timer)
+from adept_common.ros.node import (accept, allow_stop_time, describe, diagnostic_status,
+                                   publish_diagnostics, refuse, run_node, STOP_GIVE_UP_S,
+                                   STOP_REASON_ENV, wall_timer)
 from adept_common.ros.params import declare_param_set, param_set_values
 from adept_common.ros.qos import LATCHED_QOS
 from adept_common.stamp_sync import StampSync
@@ -47,6 +48,9 @@ from assembly_supervisor.spec import task_from_json
 
 CONTROLLER_NODE = 'nac_controller'
 FINAL_RESULT_ACK_S = 4.0             # above Fast DDS' 3 s heartbeat period
+# A stop gives up (every thread's stack, exit 1) STOP_GIVE_UP_S after the signal, or this
+# long after the final result's acknowledgement wait begins: within bringup's 5 s grace.
+STOP_AFTER_ACK_WAIT_S = FINAL_RESULT_ACK_S + 0.8
 
 
 class SupervisorNode(Node):
@@ -298,6 +302,7 @@ class SupervisorNode(Node):
         # repaired only on the writer's next heartbeat, so the node waits for every
         # subscriber's acknowledgement before its publisher goes (bringup stops the
         # supervisor first, the recorder last).
+        allow_stop_time(STOP_AFTER_ACK_WAIT_S)
         if not self.result_pub.wait_for_all_acked(Duration(seconds=FINAL_RESULT_ACK_S)):
             self.get_logger().warning(f'/assembly/result: not acknowledged by every '
                                       f'subscriber within {FINAL_RESULT_ACK_S} s')
@@ -375,7 +380,7 @@ def stop_reason() -> str:
 
 def main(args=None) -> None:
     """Entry point of the assembly_supervisor executable."""
-    run_node(SupervisorNode, args, name='assembly_supervisor')
+    run_node(SupervisorNode, args, name='assembly_supervisor', give_up_after_s=STOP_GIVE_UP_S)
 
 
 if __name__ == '__main__':

@@ -64,6 +64,44 @@ def test_a_stop_stuck_in_c_code_holding_the_gil_exits_too():
     assert 'in <module>' in stderr
 
 
+ALLOWED_STOP = """
+import sys, time
+from adept_common.ros.node import StopRequest, allow_stop_time
+stop = StopRequest(0.5, 'waiting_node').install()
+allow_stop_time(0.1)      # no stop under way: arms nothing
+time.sleep(0.3)
+print('ready', flush=True)
+while not stop.event.is_set():
+    time.sleep(0.01)
+allow_stop_time(float(sys.argv[1]))     # a bounded wait it must finish
+time.sleep(float(sys.argv[2]))
+print('finished', flush=True)
+"""
+
+
+@pytest.mark.parametrize('allowed_s, waits_s, finishes', [(2.0, 1.0, True), (1.0, 30.0, False)])
+def test_a_stop_that_must_wait_gives_itself_that_long(allowed_s, waits_s, finishes):
+    process = subprocess.Popen([sys.executable, '-c', ALLOWED_STOP, str(allowed_s),
+                                str(waits_s)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, env=dict(os.environ))
+    try:
+        assert process.stdout.readline().strip() == 'ready'    # alive 0.2 s after allow
+        started = time.monotonic()
+        process.send_signal(signal.SIGINT)
+        code = process.wait(timeout=10.0)
+        took = time.monotonic() - started
+        stdout, stderr = process.communicate()
+    finally:
+        process.kill()
+        process.wait()
+    if finishes:                     # past the 0.5 s give-up, within what it allowed
+        assert (code, stdout.strip()) == (0, 'finished') and took >= waits_s, stderr
+        assert 'Timeout' not in stderr
+    else:                            # a wait past what it allowed still gives up
+        assert code == 1 and allowed_s <= took < 5.0
+        assert 'Timeout (0:00:01)!' in stderr and 'in <module>' in stderr
+
+
 def test_without_a_grace_the_hung_stop_waits():
     process = start()
     try:

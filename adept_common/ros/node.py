@@ -30,8 +30,8 @@ EXIT_STARTUP_ERROR = 1
 # bringup writes why it stops the graph (a child that died) into the file this variable
 # names; the supervisor puts it in a running assembly's final result.
 STOP_REASON_ENV = 'FGA_STOP_REASON_FILE'
-# How long a node that owns no file may take to stop after SIGINT or SIGTERM (StopRequest);
-# below bringup's 5 s grace before SIGTERM.
+# How long a node that owns no file may take to stop after SIGINT or SIGTERM (StopRequest;
+# a bounded wait in the stop re-arms it: allow_stop_time); below bringup's 5 s grace.
 STOP_GIVE_UP_S = 3.0
 # A harness that starts a graph or a node (assembly_rigs.graph.GraphProcess: tests,
 # campaigns, the demo) puts its own pid here; the process it starts stops itself once that
@@ -124,7 +124,12 @@ class StopRequest:
     signal through the wakeup fd (the Python handler may never run when the main thread is
     stuck in C code) and arms faulthandler's timer, whose C thread needs no GIL: a stuck
     main thread held it when adept_sim's stop hung, and a Python timer never fired.
+
+    A stop that waits, bounded, for something it must finish (the supervisor's final result
+    acknowledged) gives itself that long with allow_stop_time(), which re-arms the timer.
     """
+
+    installed = None                     # the process's request (signals are per process)
 
     def __init__(self, give_up_after_s: float = None, name: str = 'node') -> None:
         self.event = threading.Event()
@@ -132,11 +137,13 @@ class StopRequest:
         self.give_up_after_s = give_up_after_s
         self.name = name
         self._armed = False
+        self._lock = threading.RLock()   # the watcher and the handler arm; allow() re-arms
         self._context_ok = False
 
     def install(self) -> 'StopRequest':
         """Handle SIGINT and SIGTERM by asking to stop (main thread only)."""
         if threading.current_thread() is threading.main_thread():
+            StopRequest.installed = self
             for sig in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(sig, self._on_signal)
             if self.give_up_after_s is not None:
@@ -159,10 +166,17 @@ class StopRequest:
         self.event.set()
 
     def _arm(self) -> None:
-        if self.give_up_after_s is not None and not self._armed:
-            self._armed = True
-            faulthandler.dump_traceback_later(self.give_up_after_s, exit=True,
-                                              file=sys.stderr)
+        with self._lock:
+            if self.give_up_after_s is not None and not self._armed:
+                self._armed = True
+                faulthandler.dump_traceback_later(self.give_up_after_s, exit=True,
+                                                  file=sys.stderr)
+
+    def allow(self, seconds: float) -> None:
+        """Give a stop under way `seconds` from now before giving up (no stop yet: nothing)."""
+        with self._lock:
+            if self._armed:
+                faulthandler.dump_traceback_later(seconds, exit=True, file=sys.stderr)
 
     def running(self) -> bool:
         """Whether to keep spinning: no stop asked and the context still valid.
@@ -183,6 +197,17 @@ class StopRequest:
 
     def _on_context_shutdown(self) -> None:
         self._context_ok = False
+
+
+def allow_stop_time(seconds: float) -> None:
+    """A stop about to wait, bounded, for what it must finish: give it `seconds` from now.
+
+    Re-arms the give-up watchdog of the process's StopRequest (if it has one and a stop is
+    under way); otherwise nothing.
+    """
+    request = StopRequest.installed
+    if request is not None:
+        request.allow(seconds)
 
 
 def spin_executor(executor, keep_running: Callable[[], bool], period_s: float = 0.1) -> None:
