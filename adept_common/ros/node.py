@@ -200,7 +200,7 @@ class StopRequest:
 
 
 def allow_stop_time(seconds: float) -> None:
-    """A stop about to wait, bounded, for what it must finish: give it `seconds` from now.
+    """Give a stop under way `seconds` from now: it is about to wait for what it must finish.
 
     Re-arms the give-up watchdog of the process's StopRequest (if it has one and a stop is
     under way); otherwise nothing.
