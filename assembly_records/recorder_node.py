@@ -372,7 +372,9 @@ class RecorderNode(Node):
                   'topics': len(self.subscribed), 'received': sum(self.received.values()),
                   'written': sum(self.written.values()), 'write_errors': self.errors,
                   'held_for_clock': len(self.before_clock),
-                  'files': len(self.files)}
+                  'files': len(self.files),
+                  # the topics that brought a message so far (wait_recorder waits on them)
+                  'receiving': ' '.join(sorted(t for t, n in self.received.items() if n))}
         publish_diagnostics(self, self.diag_pub, diagnostic_status(
             self, level=level, message=state, values=values))
 

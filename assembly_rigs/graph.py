@@ -176,29 +176,45 @@ def start_assembly(client, service: str, timeout_s: float, graph=None) -> str:
     raise RuntimeError(f'the assembly did not start: {message}')
 
 
-def recorder_receiving(client) -> bool:
+def recorder_receiving(client, topics=None) -> bool:
     """Whether bag_recorder's diagnostics report messages taken on its recording clock.
 
     Its subscriptions showing in the graph is not enough: the publishers must have matched
-    them too, which can come later (a recording started before then misses its first steps).
+    them too, which can come later (a recording started before then misses its first steps),
+    and one node's later than another's: so also every topic of `topics` (default the four
+    lockstep topics; () for none) must have brought a message (`receiving`). Once, the
+    controller's /joint_commands reached the recorder 1.5 s of sim time after /joint_states.
     """
     values = client.diagnostics.get(_recorder_status())
     return values is not None \
-        and int(values.get('received', 0)) > int(values.get('held_for_clock', 0))
+        and int(values.get('received', 0)) > int(values.get('held_for_clock', 0)) \
+        and not _not_yet_received(values, topics)
 
 
-def wait_recorder(client, timeout_s: float, graph=None) -> None:
+def _not_yet_received(values: dict, topics) -> list:
+    if topics is None:
+        from adept_common.ros.intra_process import BUS_TOPICS
+        topics = BUS_TOPICS
+    receiving = set(values.get('receiving', '').split())
+    return [topic for topic in topics if topic not in receiving]
+
+
+def wait_recorder(client, timeout_s: float, graph=None, topics=None) -> None:
     """Spin until bag_recorder receives (recorder_receiving); RuntimeError at the timeout.
 
     graph (a GraphProcess): GraphExited as soon as it has ended.
     """
     deadline = time.monotonic() + timeout_s
-    while not recorder_receiving(client):
+    while not recorder_receiving(client, topics):
         _check_running(graph, 'before the recorder received anything')
         if time.monotonic() > deadline:
-            raise RuntimeError(f'the recorder received nothing within {timeout_s:g} s (its '
-                               f'diagnostics: {client.diagnostics.get(_recorder_status())})')
-        wait_for(lambda: recorder_receiving(client), client, 0.5)
+            values = client.diagnostics.get(_recorder_status())
+            taken = values is not None and int(values.get('received', 0)) > 0
+            missing = _not_yet_received(values, topics) if taken else []
+            on = f' on {", ".join(missing)}' if missing else ''
+            raise RuntimeError(f'the recorder received nothing{on} within {timeout_s:g} s '
+                               f'(its diagnostics: {values})')
+        wait_for(lambda: recorder_receiving(client, topics), client, 0.5)
 
 
 def _recorder_status() -> str:

@@ -33,21 +33,42 @@ class DeadGraph:
         return False
 
 
+LOCKSTEP = '/ft_sensor/raw /ft_sensor/wrench /joint_commands /joint_states'
+
+
 def test_the_recorder_counts_as_receiving_once_it_takes_messages_on_its_clock():
     client = FakeClient()
     assert not recorder_receiving(client)                       # no report yet
     client.diagnostics['/bag_recorder'] = {'received': '0', 'held_for_clock': '0'}
     assert not recorder_receiving(client)
-    client.diagnostics['/bag_recorder'] = {'received': '40', 'held_for_clock': '40'}
+    client.diagnostics['/bag_recorder'] = {'received': '40', 'held_for_clock': '40',
+                                           'receiving': LOCKSTEP}
     assert not recorder_receiving(client)                       # all waiting for /clock
-    client.diagnostics['/bag_recorder'] = {'received': '41', 'held_for_clock': '0'}
+    client.diagnostics['/bag_recorder'] = {'received': '41', 'held_for_clock': '0',
+                                           'receiving': LOCKSTEP}
     assert recorder_receiving(client)
+
+
+def test_every_lockstep_topic_or_the_ones_asked_for_must_have_reached_the_recorder():
+    # The sensor's and the sim's publishers matched, the controller's not yet.
+    early = {'received': '900', 'held_for_clock': '0',
+             'receiving': '/clock /ft_sensor/raw /ft_sensor/wrench /joint_states'}
+    client = FakeClient()
+    client.diagnostics['/bag_recorder'] = early
+    assert not recorder_receiving(client)
+    assert recorder_receiving(client, ('/joint_states', '/ft_sensor/wrench'))
+    assert recorder_receiving(client, ())                       # any message will do
+    client.diagnostics['/bag_recorder'] = dict(early, receiving=LOCKSTEP)
+    assert recorder_receiving(client)
+    assert not recorder_receiving(client, ('/joint_states', '/nac/state'))
 
 
 def test_wait_recorder_returns_when_the_recorder_receives():
     client = FakeClient([{'received': '0', 'held_for_clock': '0'},
-                         {'received': '12', 'held_for_clock': '12'},
-                         {'received': '900', 'held_for_clock': '0'}])
+                         {'received': '12', 'held_for_clock': '12', 'receiving': LOCKSTEP},
+                         {'received': '400', 'held_for_clock': '0',
+                          'receiving': '/ft_sensor/raw /joint_states'},
+                         {'received': '900', 'held_for_clock': '0', 'receiving': LOCKSTEP}])
     wait_recorder(client, 10.0)
     assert client.diagnostics['/bag_recorder']['received'] == '900' and not client.reports
 
@@ -58,6 +79,11 @@ def test_wait_recorder_gives_up_with_what_the_recorder_reported():
     with pytest.raises(RuntimeError, match=r"received nothing within 0.3 s .*'received': '0'"):
         wait_recorder(client, 0.3)
     assert time.monotonic() - start < 5.0
+    client = FakeClient([{'received': '400', 'held_for_clock': '0',
+                          'receiving': '/ft_sensor/raw /joint_states'}], every=1)
+    with pytest.raises(RuntimeError, match=r'received nothing on /ft_sensor/wrench, '
+                                           r'/joint_commands within 0.3 s'):
+        wait_recorder(client, 0.3)
 
 
 def test_wait_recorder_stops_at_once_when_the_graph_has_ended():

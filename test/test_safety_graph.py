@@ -73,10 +73,16 @@ bag_recorder:
         try:
             assert wait_for(lambda: client.task is not None, client, 60.0)
             # Every stream recorded for a while first (the recorder discovers topics every
-            # 0.2 s): a ram started at once trips within 0.5 s of sim time, a short bag.
-            assert wait_for(lambda: int(client.diagnostics.get('/adept_sim', {}).get(
-                'step', 0)) > 1500, client, 60.0)
-            wait_recorder(client, 30.0)
+            # 0.2 s, and one node's publishers can match it seconds after another's): a ram
+            # started at once trips within 0.5 s of sim time, a short bag.
+
+            def step():
+                return int(client.diagnostics.get('/adept_sim', {}).get('step', 0))
+            wait_recorder(client, 30.0, topics=tuple(NUMERIC_TOPICS))
+            before = step()                 # reported up to 1 s before: wait for a later one
+            assert wait_for(lambda: step() != before, client, 30.0)
+            recorded_from = step()
+            assert wait_for(lambda: step() > recorded_from + 600, client, 60.0)
             start_assembly(client, '/assembly/start_wall_ram', 90.0)
             result = wait_result(client, 60.0)
             assert result is not None, (tmp_path / 'graph.log').read_text()[-2000:]
