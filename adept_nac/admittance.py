@@ -10,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from adept_common.robot import RobotModel
+from adept_common.small_vectors import all_true, any_true, clip
 from adept_nac.control import ControlConfigError, finite_vector, IdentifiedParams
 
 MODES = ('nac', 'nac_original', 'ifc')
@@ -148,13 +149,13 @@ class AdmittanceController:
     def _virtual_wrench(self, p_attr, v_attr, p, v, override) -> tuple:
         g = self.gains
         error = np.asarray(p_attr, float) - p
-        distance_clamped = bool((np.abs(error) > g.max_distance).any())
-        error = np.clip(error, -g.max_distance, g.max_distance)
+        distance_clamped = any_true(np.abs(error) > g.max_distance)
+        error = clip(error, -g.max_distance, g.max_distance)
         spring = g.k_vir @ error
         spring = np.where(override.selection, override.wrench, spring)
         f_vir = spring + g.b_vir @ (np.asarray(v_attr, float) - v)
-        wrench_clamped = bool((np.abs(f_vir) > g.max_wrench).any())
-        return np.clip(f_vir, -g.max_wrench, g.max_wrench), distance_clamped, wrench_clamped
+        wrench_clamped = any_true(np.abs(f_vir) > g.max_wrench)
+        return clip(f_vir, -g.max_wrench, g.max_wrench), distance_clamped, wrench_clamped
 
     def update(self, q: np.ndarray, qd: np.ndarray, p_attr: np.ndarray, v_attr: np.ndarray,
                f_env: np.ndarray, override: ForceOverride) -> tuple:
@@ -189,11 +190,12 @@ class AdmittanceController:
         # Sign of the friction to compensate: the measured motion plus the planned one (the
         # attractor's velocity in joint space), which announces reversals ahead of the robot.
         v_attr = np.asarray(v_attr, float)
-        planned = np.linalg.solve(jacobian, v_attr) if v_attr.any() else 0.0
+        moving = any_true(v_attr)
+        planned = np.linalg.solve(jacobian, v_attr) if moving else 0.0
         psi_dot = model.coupling.actuator_positions(qd + planned)
         friction_ff = self.ident.coulomb_friction \
-            * np.clip(psi_dot / FRICTION_FF_VELOCITY, -1.0, 1.0)
-        if v_attr.any():
+            * clip(psi_dot / FRICTION_FF_VELOCITY, -1.0, 1.0)
+        if moving:
             # Viscous friction along the planned motion only (J4's, thesis 3.3): fed back on
             # the measured velocity it would be negative damping.
             friction_ff = friction_ff + self.ident.viscous_friction \
@@ -203,13 +205,13 @@ class AdmittanceController:
     def _capped(self, jacobian: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """Return the model's joint speeds with its task speed within max_model_speed."""
         cap = self.gains.max_model_speed
-        if not cap.any():
+        if not any_true(cap):
             return omega
         limit = np.where(cap > 0.0, cap, np.inf)
         speed = jacobian @ omega
-        if (np.abs(speed) <= limit).all():
+        if all_true(np.abs(speed) <= limit):
             return omega
-        return np.linalg.solve(jacobian, np.clip(speed, -limit, limit))
+        return np.linalg.solve(jacobian, clip(speed, -limit, limit))
 
     def cartesian_inertia(self, q: np.ndarray) -> np.ndarray:
         """Apparent task-space inertia of the model, (J H^-1 J^T)^-1."""

@@ -8,6 +8,7 @@ per cycle, and a command stamped a few steps ahead lands on the same step in eve
 
 import numpy as np
 
+from adept_common.small_vectors import any_true
 from adept_common.timebase import NANOSECONDS
 from adept_nac.admittance import ForceOverride
 
@@ -54,7 +55,7 @@ class AttractorTrack:
                     # Timed from its stamp: the path is the same however late it arrived.
                     self._apply(kind, value, stamp_ns if stamp_ns > 0 else now_ns)
         dt = (now_ns - self.base_ns) / NANOSECONDS
-        pose = self.pose + self.velocity * dt if self.velocity.any() else self.pose
+        pose = self.pose + self.velocity * dt if any_true(self.velocity) else self.pose
         return pose, self.velocity, self.override
 
     def _apply(self, kind: str, value, at_ns: int) -> None:

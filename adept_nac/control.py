@@ -11,6 +11,7 @@ import numpy as np
 import yaml
 
 from adept_common.robot import NutAndBolt
+from adept_common.small_vectors import clip
 
 
 # Joint PD defaults: critically damped on the identified inertias (6.5, 2.1, 18, 0.008);
@@ -115,7 +116,7 @@ def motor_correction(desired: np.ndarray, ident: IdentifiedParams) -> np.ndarray
     else:
         command[3] = tau4 * (ident.motor4_threshold - ident.motor4_offset) \
             / ident.motor4_threshold
-    return np.clip(command, -ident.command_limit, ident.command_limit)
+    return clip(command, -ident.command_limit, ident.command_limit)
 
 
 def corrected_output(command: np.ndarray, ident: IdentifiedParams) -> np.ndarray:
@@ -232,13 +233,13 @@ class JointPd:
         """One control cycle: advance the reference and return the joint efforts."""
         if self.reference is None:
             self.reset(q)
-        step = np.clip(self.target - self.reference, -self.gains.max_velocity * self.dt_s,
-                       self.gains.max_velocity * self.dt_s)
+        step = clip(self.target - self.reference, -self.gains.max_velocity * self.dt_s,
+                    self.gains.max_velocity * self.dt_s)
         self.reference = self.reference + step
         velocity_ref = step / self.dt_s
         error = self.reference - q
         limit = self.gains.integral_limit
-        self.integral = np.clip(self.integral + self.gains.ki * error * self.dt_s, -limit, limit)
+        self.integral = clip(self.integral + self.gains.ki * error * self.dt_s, -limit, limit)
         return self.gains.kp * error + self.gains.kd * (velocity_ref - qd) + self.integral
 
     @property

@@ -22,11 +22,12 @@ from adept_common.resources import resolve
 from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.intra_process import lockstep_publisher, lockstep_subscription
-from adept_common.ros.messages import (all_finite, arm_values, decode_wrench, finite_array,
-                                       parse_joint_state, stamp_to_ns, yaw_of)
+from adept_common.ros.messages import (arm_values, decode_wrench, parse_joint_state, stamp_to_ns,
+                                       yaw_of)
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S, wall_timer)
 from adept_common.ros.qos import LATCHED_QOS
+from adept_common.small_vectors import all_finite, finite_array
 from adept_common.stamp_sync import StampSync
 from adept_nac.admittance import (AdmittanceGains, DEFAULT_ADMITTANCE, default_gains,
                                   ForceOverride)

@@ -15,6 +15,7 @@ from typing import Optional
 import numpy as np
 
 from adept_common.robot import RobotModel, RobotModelError
+from adept_common.small_vectors import any_true, clip, finite_array
 from adept_nac.admittance import (AdmittanceController, AdmittanceGains, ForceOverride,
                                   MODES as ADMITTANCE_MODES)
 from adept_nac.attractor import AttractorTrack
@@ -193,9 +194,9 @@ class ControllerCycle:
             self.pending_targets = [t for t in self.pending_targets if t[0] > stamp_ns]
         self.attractor, attractor_velocity, override = self.track.at(stamp_ns)
         f_env = np.asarray(f_env, float)
-        if (np.abs(f_env) > MAX_SENSED_WRENCH).any():
+        if any_true(np.abs(f_env) > MAX_SENSED_WRENCH):
             self.sensed_clamps += 1
-            f_env = np.clip(f_env, -MAX_SENSED_WRENCH, MAX_SENSED_WRENCH)
+            f_env = clip(f_env, -MAX_SENSED_WRENCH, MAX_SENSED_WRENCH)
         self.cycles += 1
         if not self.enabled:
             return CycleOutput(np.zeros(4), np.asarray(q, float), events=events)
@@ -208,7 +209,7 @@ class ControllerCycle:
         f_vir = None
         if self.mode == 'raw':
             command = self._raw_command(stamp_ns, q, qd)
-            if (np.abs(command) >= self.ident.command_limit).any():
+            if any_true(np.abs(command) >= self.ident.command_limit):
                 self.saturated_cycles += 1
             return CycleOutput(command, np.asarray(q, float), events=events)
         if self.mode == 'pd':
@@ -227,13 +228,13 @@ class ControllerCycle:
             f_vir = info.f_vir
         command = actuator_command(tau_joint, self.model.coupling, self.ident,
                                    friction_ff=friction_ff)
-        if not np.isfinite(command).all():
+        if not finite_array(command):
             # The last line of defence: no input above should get here, none may pass.
             self.nonfinite_commands += 1
             events.append('non-finite command zeroed (model restarted at the robot)')
             self.admittance.reset(q)
             command = np.zeros(4)
-        if (np.abs(command) >= self.ident.command_limit).any():
+        if any_true(np.abs(command) >= self.ident.command_limit):
             self.saturated_cycles += 1
         return CycleOutput(command, state, f_vir, events)
 

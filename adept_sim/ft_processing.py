@@ -12,6 +12,7 @@ import math
 import numpy as np
 
 from adept_common.seeding import seeded_rng
+from adept_common.small_vectors import any_true, clip
 
 # The sensor noise's stream of the trial seed (adept_common.seeding).
 NOISE_STREAM = 'ft_sensor/noise'
@@ -131,10 +132,10 @@ class FtProcessor:
         noisy = raw + self.rng.normal(0.0, 1.0, 6) * self.config.noise_std
         decoupled = self.config.decoupling @ noisy
         limit = self.config.saturation_force_n
-        self.saturated = bool((np.abs(decoupled[:2]) > limit).any())
+        self.saturated = any_true(np.abs(decoupled[:2]) > limit)
         if self.saturated:
             self.saturation_count += 1
-            decoupled[:2] = np.clip(decoupled[:2], -limit, limit)
+            decoupled[:2] = clip(decoupled[:2], -limit, limit)
         self.recent.append(decoupled)
         self.samples += 1
         return self.filter(decoupled - self.bias)

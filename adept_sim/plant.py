@@ -134,10 +134,11 @@ class PlantParams:
         The amplifiers' output offset is there whenever they are powered, commanded 0 or not
         (power off: no output at all, the world's business).
         """
-        command = np.clip(np.asarray(command, dtype=float), -self.command_limit,
-                          self.command_limit)
-        return np.array([curve(c) for curve, c in zip(self.motor_curves, command)]) \
-            + self.output_offset
+        # Scalars, not np.clip on a 4-vector (hot path: every physics step); the same
+        # numbers: clipping and one addition per actuator.
+        return np.array([curve(min(max(c, -limit), limit)) + offset for curve, c, limit, offset
+                         in zip(self.motor_curves, np.asarray(command, dtype=float).tolist(),
+                                self.command_limit.tolist(), self.output_offset.tolist())])
 
 
 def _vector(data: dict, key: str, size: int, *, positive: bool = False) -> np.ndarray:

@@ -36,11 +36,12 @@ from adept_common.resources import resolve
 from adept_common.robot import HOME_Q, JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import clock_layout, joint_state_layout, wrench_stamped_layout
 from adept_common.ros.intra_process import lockstep_publisher, lockstep_subscription
-from adept_common.ros.messages import arm_values, finite_array, joint_order, stamp_to_ns
+from adept_common.ros.messages import arm_values, joint_order, stamp_to_ns
 from adept_common.ros.node import (accept, describe, diagnostic_status, publish_diagnostics,
                                    refuse, run_node, STOP_GIVE_UP_S)
 from adept_common.ros.params import declare_param_set, param_set_values
 from adept_common.ros.qos import LATCHED_QOS
+from adept_common.small_vectors import finite_array
 from adept_common.timebase import seconds_to_ns, split_ns
 from adept_sim.fixtures import FixtureError
 from adept_sim.gate import CLOCK_MODES, CommandGate, LOCKSTEP

@@ -16,6 +16,7 @@ import numpy as np
 import pybullet as pb
 
 from adept_common.robot import HOME_Q, JOINT_NAMES, parse_transmission
+from adept_common.small_vectors import finite_array
 from adept_sim.parts import Box, Part, PEG, urdf_with_part
 from adept_sim.plant import BreakawayParams, PlantConfigError, PlantParams
 
@@ -119,8 +120,8 @@ class AdeptWorld:
         self.sensor_joint = self.joint_index[SENSOR_JOINT]
         pb.enableJointForceTorqueSensor(self.robot, self.sensor_joint, True, physicsClientId=c)
         # Bullet reports the joint reaction about the child's centre of mass.
-        self._sensor_com = np.array(pb.getDynamicsInfo(self.robot, self.sensor_joint,
-                                                       physicsClientId=c)[3])
+        self._sensor_com = tuple(float(x) for x in pb.getDynamicsInfo(
+            self.robot, self.sensor_joint, physicsClientId=c)[3])
         self._wrench = None                 # sensor_wrench's read of the current step
         self.part_link = self.link_index['part']
         self.tcp_link = self.link_index['tcp']
@@ -244,15 +245,15 @@ class AdeptWorld:
         return self._wrench.copy()
 
     def _read_sensor_wrench(self) -> np.ndarray:
-        reaction = np.array(pb.getJointState(self.robot, self.sensor_joint,
-                                             physicsClientId=self.client)[2])
-        fx, fy, fz = reaction[:3]
+        fx, fy, fz, mx, my, mz = pb.getJointState(self.robot, self.sensor_joint,
+                                                  physicsClientId=self.client)[2]
         cx, cy, cz = self._sensor_com
-        # -(moment + c x force), written out: np.cross costs ~30 us on 3-vectors.
-        return -np.array([fx, fy, fz,
-                          reaction[3] + cy * fz - cz * fy,
-                          reaction[4] + cz * fx - cx * fz,
-                          reaction[5] + cx * fy - cy * fx])
+        # -(moment + c x force), written out in floats: np.cross costs ~30 us on 3-vectors,
+        # numpy scalars ~5 times what floats do (the same doubles either way).
+        return np.array([-fx, -fy, -fz,
+                         -(mx + cy * fz - cz * fy),
+                         -(my + cz * fx - cx * fz),
+                         -(mz + cx * fy - cy * fx)])
 
     def raw_sensor(self) -> np.ndarray:
         """Raw gauge output: crosstalk @ true wrench + bias (what the JR3 board reads)."""
@@ -284,7 +285,7 @@ class AdeptWorld:
     def step(self, command: np.ndarray) -> None:
         """Apply the actuator effort command for one control period and advance the world."""
         command = np.asarray(command, dtype=float)
-        if command.shape != (4,) or not np.isfinite(command).all():
+        if command.shape != (4,) or not finite_array(command):
             raise WorldError('a command needs four finite actuator efforts')
         for _ in range(self.substeps):
             self._substep(command)
@@ -299,7 +300,7 @@ class AdeptWorld:
         From the true sensor wrench moved up SENSOR_BELOW_BREAKAWAY_M (the JR3's own mass
         between them only adds to the axial force).
         """
-        fx, fy, _, mx, my, _ = self.sensor_wrench()
+        fx, fy, _, mx, my, _ = self.sensor_wrench().tolist()
         d = SENSOR_BELOW_BREAKAWAY_M
         return np.array([math.hypot(fx, fy), math.hypot(mx + d * fy, my - d * fx)])
 
@@ -461,9 +462,10 @@ class AdeptWorld:
         previous, self._velocity_prev = self._velocity_prev, velocity
         if previous is None:
             return np.zeros(4)
-        acceleration = (velocity - previous) * (self.substeps / self.dt_s)
+        rate = self.substeps / self.dt_s
+        z_acc = (float(velocity[2]) - float(previous[2])) * rate     # floats: the same doubles
+        bolt_acc = (float(velocity[3]) - float(previous[3])) * rate
         lead = self.coupling.lead_m_per_rad
-        z_acc, bolt_acc = acceleration[2], acceleration[3]
         k = self.rotor_inertia_kgm2 / lead
         return np.array([0.0, 0.0, k * bolt_acc, k * (z_acc - lead * bolt_acc)])
 

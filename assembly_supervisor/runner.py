@@ -15,6 +15,7 @@ from typing import Optional
 
 import numpy as np
 
+from adept_common.small_vectors import all_true, finite_array
 from adept_common.timebase import NANOSECONDS as NS
 from assembly_supervisor.automaton import Command, Sense
 from assembly_supervisor.spec import CONTROLLERS
@@ -73,9 +74,9 @@ class CommandThrottle:
             same_force = np.array_equal(np.isnan(sent.force), spring) and \
                 _same_forces(sent.force, command.force, spring)
             if same_force and sent.enabled == command.enabled \
-                    and (np.abs(sent.velocity - command.velocity)
-                         < self.velocity_tolerance).all() \
-                    and (drift[spring] < self.pose_tolerance).all():
+                    and all_true(np.abs(sent.velocity - command.velocity)
+                                 < self.velocity_tolerance) \
+                    and all_true(drift[spring] < self.pose_tolerance):
                 self.skipped += 1
                 return None
         at_ns = stamp_ns + self.lead_ns
@@ -91,9 +92,9 @@ def _same_forces(a: np.ndarray, b: np.ndarray, spring: np.ndarray) -> bool:
     tick, so the finite case (every override a behaviour gives) skips their general paths.
     """
     a, b = np.where(spring, 0.0, a), np.where(spring, 0.0, b)
-    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+    if not (finite_array(a) and finite_array(b)):
         return bool(np.allclose(np.nan_to_num(a), np.nan_to_num(b)))
-    return bool((np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b)).all())
+    return all_true(np.abs(a - b) <= 1e-8 + 1e-5 * np.abs(b))
 
 
 @dataclass

@@ -34,13 +34,13 @@ from adept_common.resources import resolve
 from adept_common.robot import JOINT_NAMES, RobotModel
 from adept_common.ros.fast_cdr import joint_state_layout, wrench_stamped_layout
 from adept_common.ros.intra_process import lockstep_subscription
-from adept_common.ros.messages import (decode_wrench, finite_array, parse_joint_state,
-                                       set_header, set_yaw)
+from adept_common.ros.messages import decode_wrench, parse_joint_state, set_header, set_yaw
 from adept_common.ros.node import (accept, allow_stop_time, describe, diagnostic_status,
                                    publish_diagnostics, refuse, run_node, STOP_GIVE_UP_S,
                                    STOP_REASON_ENV, wall_timer)
 from adept_common.ros.params import declare_param_set, param_set_values
 from adept_common.ros.qos import LATCHED_QOS
+from adept_common.small_vectors import finite_array
 from adept_common.stamp_sync import StampSync
 from adept_common.timebase import seconds_to_ns
 from assembly_supervisor.runner import CONTROLLER_SILENT_S, SupervisorCore

@@ -13,7 +13,7 @@ from sensor_msgs.msg import JointState
 
 from adept_common.ros.fast_cdr import (Cdr, clock_layout, joint_state_layout,
                                        wrench_stamped_layout)
-from adept_common.ros.messages import finite_array, parse_joint_state, parse_wrench
+from adept_common.ros.messages import parse_joint_state, parse_wrench
 
 pytestmark = pytest.mark.unit
 
@@ -142,13 +142,6 @@ def test_encode_refuses_blocks_of_the_wrong_size():
         layout.encode(STAMP_NS, effort=[1.0, 2.0, 3.0])
     with pytest.raises(ValueError):
         layout.encode(STAMP_NS, effort=np.zeros((2, 2)))
-
-
-@given(st.lists(st.floats(allow_nan=True, allow_infinity=True), max_size=12))
-def test_finite_array_agrees_with_numpy(values):
-    array = np.array(values, dtype=float)
-    assert finite_array(array) == bool(np.isfinite(array).all())
-    assert finite_array(array.reshape(1, -1)) == bool(np.isfinite(array).all())
 
 
 def test_parsed_messages_with_a_non_finite_value_are_refused():

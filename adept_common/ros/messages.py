@@ -17,6 +17,7 @@ from sensor_msgs.msg import JointState
 from adept_common.frames import BASE_FRAME
 from adept_common.robot import JOINT_NAMES
 from adept_common.ros.fast_cdr import FixedLayout
+from adept_common.small_vectors import finite_array
 from adept_common.timebase import NANOSECONDS, split_ns
 
 
@@ -29,20 +30,6 @@ def set_header(msg, stamp_ns: int, frame_id: str = BASE_FRAME) -> None:
     """Stamp a message with a header (sim time in ns) and a frame id."""
     msg.header.frame_id = frame_id
     msg.header.stamp.sec, msg.header.stamp.nanosec = split_ns(stamp_ns)
-
-
-def all_finite(values) -> bool:
-    """Whether every value is a finite number."""
-    return all(map(math.isfinite, values))
-
-
-def finite_array(array: np.ndarray) -> bool:
-    """Whether every value of a float array is finite.
-
-    np.isfinite(array).all() costs about 2 us per call; on the lockstep messages' few doubles,
-    all_finite over tolist() is 0.3 us (the nodes check every message's values).
-    """
-    return all_finite(array.ravel().tolist())
 
 
 def yaw_of(quaternion) -> float:
