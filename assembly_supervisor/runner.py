@@ -70,13 +70,14 @@ class CommandThrottle:
         if self.sent is not None:
             sent_ns, sent = self.sent
             spring = np.isnan(command.force)
-            drift = np.abs(sent.at((stamp_ns + self.lead_ns - sent_ns) / NS) - command.pose)
-            same_force = np.array_equal(np.isnan(sent.force), spring) and \
-                _same_forces(sent.force, command.force, spring)
-            if same_force and sent.enabled == command.enabled \
+            # Cheapest first; the drift only when everything else is the same.
+            if sent.enabled == command.enabled \
+                    and np.isnan(sent.force).tolist() == spring.tolist() \
+                    and _same_forces(sent.force, command.force, spring) \
                     and all_true(np.abs(sent.velocity - command.velocity)
                                  < self.velocity_tolerance) \
-                    and all_true(drift[spring] < self.pose_tolerance):
+                    and all_true(np.abs(sent.at((stamp_ns + self.lead_ns - sent_ns) / NS)
+                                        - command.pose)[spring] < self.pose_tolerance):
                 self.skipped += 1
                 return None
         at_ns = stamp_ns + self.lead_ns
