@@ -84,9 +84,8 @@ def main(argv=None) -> None:
     print(f"{'build':22s} {'us/step':>8s} {'contacts':>9s}")
     for kind in BUILDS:
         print(f'{kind:22s} {medians[kind]:8.1f} {contacts[kind]:9d}')
-    print(json.dumps({'boxes': args.boxes, 'us_per_step': {k: round(v, 1)
-                                                            for k, v in medians.items()},
-                      'contacts': contacts}))
+    figures = {kind: round(us, 1) for kind, us in medians.items()}
+    print(json.dumps({'boxes': args.boxes, 'us_per_step': figures, 'contacts': contacts}))
 
 
 if __name__ == '__main__':
