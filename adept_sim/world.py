@@ -249,7 +249,7 @@ class AdeptWorld:
                                                   physicsClientId=self.client)[2]
         cx, cy, cz = self._sensor_com
         # -(moment + c x force), written out in floats: np.cross costs ~30 us on 3-vectors,
-        # numpy scalars ~5 times what floats do (the same doubles either way).
+        # numpy scalars ~3 times what floats do (the same doubles either way).
         return np.array([-fx, -fy, -fz,
                          -(mx + cy * fz - cz * fy),
                          -(my + cz * fx - cx * fz),
