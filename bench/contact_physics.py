@@ -9,13 +9,12 @@ whether the threshold changed the trial. Prints a table, then one JSON line.
 """
 
 import argparse
-import hashlib
 import json
 import statistics
 import sys
 import time
 
-import numpy as np
+from trial_digests import digest      # bench/ is the script's folder: on sys.path
 
 import adept_sim.world as world_module
 from assembly_rigs.trial import run_offline
@@ -51,13 +50,8 @@ def timed_trial(task: str, seed: int, values: dict, threshold_m: float,
         result, trace = run_offline(task, seed, values, trace_every=100, max_time_s=max_time_s)
     finally:
         world_module.pb.stepSimulation = real_step
-    result.pop('wall_time_s', None)
-    digest = hashlib.sha1(json.dumps(result, sort_keys=True).encode())
-    for samples in (trace.t, trace.pose, trace.wrench):
-        digest.update(np.asarray(samples, float).tobytes())
-    digest.update(repr(trace.state).encode())
     return {'outcome': result['outcome'], 'sim_s': result['total_time_s'],
-            'physics_ms': 1e3 * spent[0] / max(spent[1], 1), 'digest': digest.hexdigest()}
+            'physics_ms': 1e3 * spent[0] / max(spent[1], 1), 'digest': digest(result, trace)}
 
 
 def main(argv=None) -> None:
