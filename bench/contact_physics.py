@@ -9,12 +9,13 @@ whether the threshold changed the trial. Prints a table, then one JSON line.
 """
 
 import argparse
+import hashlib
 import json
 import statistics
 import sys
 import time
 
-from trial_digests import digest      # bench/ is the script's folder: on sys.path
+import numpy as np
 
 import adept_sim.world as world_module
 from assembly_rigs.trial import run_offline
@@ -30,6 +31,16 @@ TRIALS = (
     ('sun_gear', 0, {}),
     ('sun_gear', 1, {'controller': 'ifc'}),
 )
+
+
+def digest(result: dict, trace) -> str:
+    """SHA-1 of a trial's result (wall time left out) and trace: equal only if both are."""
+    result = {k: v for k, v in result.items() if k != 'wall_time_s'}
+    sha = hashlib.sha1(json.dumps(result, sort_keys=True).encode())
+    for samples in (trace.t, trace.pose, trace.wrench):
+        sha.update(np.asarray(samples, float).tobytes())
+    sha.update(repr(trace.state).encode())
+    return sha.hexdigest()
 
 
 def timed_trial(task: str, seed: int, values: dict, threshold_m: float,

@@ -9,26 +9,19 @@ not. Prints a table, then one JSON line (trial -> digest).
 """
 
 import argparse
-import hashlib
 import json
 from pathlib import Path
 import sys
 import time
 
-import numpy as np
+import contact_physics      # bench/ is the script's folder: on sys.path
+from contact_physics import digest
 
 from assembly_rigs.trial import run_offline
 
 # The contact scenes of bench/contact_physics.py, both controllers, the original NAC, and
 # two peg-in-maze configurations: every core runs in at least one of them.
-TRIALS = (
-    ('peg_in_hole', 8, {'layers': 2}),
-    ('peg_in_hole', 0, {'layers': 6, 'strategy': 'improved'}),
-    ('peg_in_hole', 1, {'layers': 6}),
-    ('forward_clutch', 0, {}),
-    ('forward_clutch', 1, {'strategy': 'basic'}),
-    ('sun_gear', 0, {}),
-    ('sun_gear', 1, {'controller': 'ifc'}),
+TRIALS = contact_physics.TRIALS + (
     ('peg_in_hole', 3, {'layers': 2, 'controller': 'ifc'}),
     ('forward_clutch', 2, {'controller': 'ifc'}),
     ('peg_in_hole', 4, {'layers': 6, 'strategy': 'improved', 'controller': 'nac_original'}),
@@ -36,16 +29,6 @@ TRIALS = (
     ('peg_in_maze', 7014, {}),
 )
 TRACE_EVERY = 100
-
-
-def digest(result: dict, trace) -> str:
-    """SHA-1 of a trial's result (wall time left out) and trace: equal only if both are."""
-    result = {k: v for k, v in result.items() if k != 'wall_time_s'}
-    sha = hashlib.sha1(json.dumps(result, sort_keys=True).encode())
-    for samples in (trace.t, trace.pose, trace.wrench):
-        sha.update(np.asarray(samples, float).tobytes())
-    sha.update(repr(trace.state).encode())
-    return sha.hexdigest()
 
 
 def trial_key(task: str, seed: int, values: dict) -> str:
