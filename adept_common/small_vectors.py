@@ -10,7 +10,11 @@ the same answer (the same C code, or exact comparisons) as the numpy call it sta
 import math
 
 import numpy as np
-from numpy._core.umath import clip as _clip_ufunc
+
+try:
+    from numpy._core.umath import clip as _clip_ufunc     # numpy 2 (requirements.txt pins it)
+except ImportError:                                        # another layout: the public one
+    _clip_ufunc = np.clip
 
 
 def clip(array, lower, upper) -> np.ndarray:
