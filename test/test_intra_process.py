@@ -1,12 +1,15 @@
 """The intra-process bus of --single-process: deferred, ordered, outside readers still served."""
 
+import re
 import time
 
+from geometry_msgs.msg import WrenchStamped
 import pytest
 import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
+from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
@@ -14,7 +17,7 @@ from std_msgs.msg import String
 
 from adept_common.ros.intra_process import (BusPublisher, IntraProcessBus, lockstep_publisher,
                                             lockstep_subscription, RawPublisher)
-from adept_common.ros.qos import LOCKSTEP_QOS
+from adept_common.ros.qos import LOCKSTEP_QOS, LOOP_READER_QOS
 
 pytestmark = pytest.mark.unit
 
@@ -228,6 +231,51 @@ def test_without_a_bus_the_lockstep_topics_are_plain_middleware_endpoints(ros):
         assert not isinstance(other, BusPublisher)
     finally:
         node.destroy_node()
+
+
+def test_the_loop_readers_are_best_effort_unless_a_qos_override_says_otherwise(ros):
+    node = rclpy.create_node('loop_reader_test')
+    writer = lockstep_publisher(node, JointState, '/joint_states')     # reliable, as the sim's
+    executor = EventsExecutor()
+    executor.add_node(node)
+    got = []
+    try:
+        lockstep_subscription(node, JointState, '/joint_states', got.append)
+        reader, = node.subscriptions
+        assert reader.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+        assert node.get_parameter('qos_overrides./joint_states.subscription.reliability'
+                                  ).value == 'best_effort'
+        assert spin_until(executor, lambda: writer.get_subscription_count() == 1)
+        message = serialize_message(JointState(name=['joint1'], position=[0.25]))
+        writer.publish(message)                  # a reliable writer reaches the reader
+        assert spin_until(executor, lambda: got == [message])
+    finally:
+        executor.remove_node(node)
+        node.destroy_node()
+    name = 'qos_overrides./ft_sensor/wrench.subscription.reliability'
+    node = rclpy.create_node('loop_reader_override', parameter_overrides=[
+        Parameter(name, value='reliable')])
+    try:
+        lockstep_subscription(node, WrenchStamped, '/ft_sensor/wrench', lambda data: None)
+        reader, = node.subscriptions
+        assert reader.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+        assert node.set_parameters([Parameter(name, value='best_effort')])[0].successful \
+            is False                             # read-only, as ROS 2's QoS overrides are
+    finally:
+        node.destroy_node()
+    assert LOOP_READER_QOS.reliability == ReliabilityPolicy.BEST_EFFORT   # not written into
+    for wrong in ('sometimes', 'unknown'):
+        node = rclpy.create_node('loop_reader_wrong', parameter_overrides=[
+            Parameter(name, value=wrong)])
+        try:
+            expected = ('must be one of best_effort, reliable, system_default, best_available; '
+                        f"got '{wrong}'")
+            with pytest.raises(ValueError, match=re.escape(f'{name} {expected}')):
+                lockstep_subscription(node, WrenchStamped, '/ft_sensor/wrench',
+                                      lambda data: None)
+            assert list(node.subscriptions) == []
+        finally:
+            node.destroy_node()
 
 
 def test_a_raw_publisher_writes_bytes_and_messages_counts_readers_and_refuses_the_rest(graph):

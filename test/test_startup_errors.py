@@ -40,6 +40,11 @@ def test_a_broken_parameter_file_is_one_line(tmp_path, name, content, expected):
     ('adept_sim', ('-p', 'clock_mode:=warp'), 'clock_mode must be one of'),
     ('nac_controller', ('-p', 'kp:=[1.0,2.0]'), 'kp needs 4 values, got 2'),
     ('nac_controller', ('--params-file', '/nonexistent/p.yaml'), 'No such file'),
+    ('ft_sensor', ('-p', 'qos_overrides./joint_states.subscription.reliability:=sometimes'),
+     'qos_overrides./joint_states.subscription.reliability must be one of best_effort, '
+     "reliable, system_default, best_available; got 'sometimes'"),
+    ('nac_controller', ('-p', 'qos_overrides./ft_sensor/wrench.subscription.reliability:=7'),
+     'qos_overrides./ft_sensor/wrench.subscription.reliability'),
 ])
 def test_a_bad_start_up_value_is_one_line(tmp_path, name, args, expected):
     code, lines = start(NODES[name], *args, tmp_path=tmp_path)

@@ -30,13 +30,17 @@ only), and a publisher outside the process on a bus topic is not heard by the gr
 """
 
 from collections import deque
+import copy
 import types
 from typing import Callable
 
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
+from rclpy.qos import QoSPolicyKind
+from rclpy.qos_overriding_options import InvalidQosOverridesError, QoSOverridingOptions
 from rclpy.serialization import serialize_message
 
-from adept_common.ros.qos import LOCKSTEP_PUB_QOS, LOCKSTEP_QOS
+from adept_common.ros.qos import LOCKSTEP_PUB_QOS, LOOP_READER_QOS
 
 # The topics the bus carries: every 1 kHz message of the lockstep chain.
 BUS_TOPICS = ('/joint_states', '/ft_sensor/raw', '/ft_sensor/wrench', '/joint_commands')
@@ -178,10 +182,33 @@ def lockstep_publisher(node: Node, msg_type, topic: str, bus: IntraProcessBus = 
     return RawPublisher(node.create_publisher(msg_type, topic, LOCKSTEP_PUB_QOS))
 
 
+# The values qos_overrides.<lockstep topic>.subscription.reliability takes.
+READER_RELIABILITIES = ('best_effort', 'reliable', 'system_default', 'best_available')
+
+
+def _known_reliability(qos) -> SetParametersResult:
+    """QoS-override check: a reliability ROS names (rclpy's own lookup also admits unknown)."""
+    return SetParametersResult(successful=qos.reliability.name.lower() in READER_RELIABILITIES)
+
+
 def lockstep_subscription(node: Node, msg_type, topic: str, callback: Callable[[bytes], None],
                           bus: IntraProcessBus = None) -> None:
-    """Take a lockstep topic as CDR bytes: from the bus when the node has one, else DDS."""
+    """Take a lockstep topic as CDR bytes: from the bus when the node has one, else DDS.
+
+    Through DDS the reader is best effort (LOOP_READER_QOS); the read-only parameter
+    qos_overrides.<topic>.subscription.reliability (ROS 2's QoS overrides) makes it
+    reliable, e.g. for a graph across hosts. A value not in READER_RELIABILITIES is a
+    ValueError (a start-up error that names it).
+    """
     if bus is not None and topic in BUS_TOPICS:
         bus.subscribe(topic, callback)
-    else:
-        node.create_subscription(msg_type, topic, callback, LOCKSTEP_QOS, raw=True)
+        return
+    name = f'qos_overrides.{topic}.subscription.reliability'
+    overrides = QoSOverridingOptions([QoSPolicyKind.RELIABILITY], callback=_known_reliability)
+    try:
+        # A copy: rclpy writes the overrides into the profile it is given.
+        node.create_subscription(msg_type, topic, callback, copy.copy(LOOP_READER_QOS),
+                                 raw=True, qos_overriding_options=overrides)
+    except (RuntimeError, InvalidQosOverridesError) as error:   # an unknown policy name
+        raise ValueError(f"{name} must be one of {', '.join(READER_RELIABILITIES)}; got "
+                         f"'{node.get_parameter(name).value}'") from error

@@ -1,4 +1,4 @@
-"""QoS by role (STYLE.md 7): reliable lockstep traffic, latched descriptions."""
+"""QoS by role (STYLE.md 7): reliable lockstep writers, best-effort loop readers, latched state."""
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -6,6 +6,18 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
+# The loop's own readers of those topics (adept_sim, ft_sensor, nac_controller,
+# assembly_supervisor) take them best effort from the reliable writers. The middleware's
+# floor under the chain, a bare three-process ring of the lockstep pattern
+# (bench/dds_ring.py): 2808-3142 steps/s with reliable readers, 3380-3965 best effort; the
+# graph in free space (bench/lockstep.py, six alternated pairs): medians 776 and 882. In the
+# loop one message per topic and step is in flight, which shared memory delivers (a reliable
+# reader's history of 10 would drop old samples too); across hosts (UDP) a lost datagram is
+# a lockstep miss: set qos_overrides.<topic>.subscription.reliability to reliable
+# (lockstep_subscription).
+LOOP_READER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
+                             reliability=ReliabilityPolicy.BEST_EFFORT,
+                             durability=DurabilityPolicy.VOLATILE)
 # Their publishers keep a second of history at 1 kHz: with KEEP_LAST a reliable writer drops
 # the samples its history cannot hold, so a reader that stalls (the recorder: 196 joint
 # states lost in one 0.2 s stall, a graph test on a fresh clone) would lose them; the reader
