@@ -262,16 +262,33 @@ def lockstep_rate(args: list, *, window_s: float = 10.0) -> float:
                              if s.topic_name in ('/joint_states', '/ft_sensor/wrench')]:
             client.destroy_subscription(subscription)   # 1 kHz topics would load the bench
         try:
-            def step():
-                return int(client.diagnostics.get('/adept_sim', {}).get('step', 0))
-            assert wait_for(lambda: step() > 1000, client, 60.0), 'graph did not start'
-            first, t0 = step(), time.monotonic()
-            wait_for(lambda: time.monotonic() - t0 > window_s, client, window_s + 5)
-            last, t1 = step(), time.monotonic()
+            return reported_rate(client, window_s)
         finally:
             client.close()
-    # diagnostics arrive once per second: the count is exact, the window +-1 s / window_s.
-    return (last - first) / (t1 - t0)
+
+
+def reported_rate(client, window_s: float, *, after_steps: int = 1000,
+                  timeout_s: float = 60.0, report_timeout_s: float = 5.0) -> float:
+    """Measure steps per wall second between two of adept_sim's /diagnostics reports.
+
+    The window opens at the first report of more than after_steps steps and closes at the
+    first report after window_s (window_s to window_s plus one report period): the step
+    counts are exact, and each end lags its report's arrival by one spin (20 ms) at most.
+    (Closing at window_s itself, as before 2026-12-24, counted the steps of the last report
+    against the time since it: up to one period of 1 s too long, a rate up to 10% low.)
+    """
+    def report():
+        return client.diagnostics.get('/adept_sim')
+
+    def step():
+        return int((report() or {}).get('step', 0))
+    assert wait_for(lambda: step() > after_steps, client, timeout_s), 'graph did not start'
+    first, t0 = step(), time.monotonic()
+    wait_for(lambda: time.monotonic() - t0 > window_s, client, window_s + 5)
+    seen = report()
+    assert wait_for(lambda: report() is not seen, client, report_timeout_s), \
+        'adept_sim stopped reporting'
+    return (step() - first) / (time.monotonic() - t0)
 
 
 def complete_bags(folder, *, exclude=()) -> list:

@@ -4,7 +4,7 @@ import time
 
 import pytest
 
-from assembly_rigs.graph import GraphExited, recorder_receiving, wait_recorder
+from assembly_rigs.graph import GraphExited, recorder_receiving, reported_rate, wait_recorder
 
 pytestmark = pytest.mark.unit
 
@@ -89,3 +89,38 @@ def test_wait_recorder_gives_up_with_what_the_recorder_reported():
 def test_wait_recorder_stops_at_once_when_the_graph_has_ended():
     with pytest.raises(GraphExited, match=r'exited \(code 1\) before the recorder received'):
         wait_recorder(FakeClient(), 60.0, DeadGraph())
+
+
+class ReportingSim:
+    """adept_sim's /diagnostics at a steady step rate, a report every period_s (wall)."""
+
+    def __init__(self, steps_per_s: float, period_s: float) -> None:
+        self.diagnostics = {}
+        self.steps_per_s, self.period_s = steps_per_s, period_s
+        self.start = time.monotonic()
+        self.reports = 0
+
+    def spin_once(self, timeout_s: float) -> None:
+        time.sleep(timeout_s)
+        due = int((time.monotonic() - self.start) / self.period_s)
+        if due > self.reports:               # a new dict per report, as GraphClient's
+            self.reports = due
+            steps = int(self.steps_per_s * due * self.period_s)
+            self.diagnostics['/adept_sim'] = {'step': str(steps)}
+
+
+def test_the_lockstep_rate_is_measured_between_two_reports():
+    # A window that ends between reports: counting the last report's steps against the
+    # time since it read 0.5 s of steps over 0.62 s here (a rate 19% low).
+    sim = ReportingSim(1000.0, period_s=0.25)
+    rate = reported_rate(sim, 0.6, after_steps=100)
+    assert rate == pytest.approx(1000.0, rel=0.05)
+    assert sim.reports == 4                  # opened at 0.25 s, closed at 1.0 s (not 0.85)
+
+
+def test_a_graph_that_stops_reporting_fails_the_measurement():
+    sim = ReportingSim(1000.0, period_s=0.25)
+    sim.spin_once(0.3)                       # one report, then silence
+    sim.period_s = float('inf')
+    with pytest.raises(AssertionError, match='adept_sim stopped reporting'):
+        reported_rate(sim, 0.1, after_steps=100, report_timeout_s=0.5)
