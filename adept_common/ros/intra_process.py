@@ -209,6 +209,9 @@ def lockstep_subscription(node: Node, msg_type, topic: str, callback: Callable[[
         # A copy: rclpy writes the overrides into the profile it is given.
         node.create_subscription(msg_type, topic, callback, copy.copy(LOOP_READER_QOS),
                                  raw=True, qos_overriding_options=overrides)
-    except (RuntimeError, InvalidQosOverridesError) as error:   # an unknown policy name
+    except (RuntimeError, InvalidQosOverridesError) as error:
+        value = node.get_parameter(name).value if node.has_parameter(name) else None
+        if value is None or str(value).lower() in READER_RELIABILITIES:
+            raise                               # not the override's value: another failure
         raise ValueError(f"{name} must be one of {', '.join(READER_RELIABILITIES)}; got "
-                         f"'{node.get_parameter(name).value}'") from error
+                         f"'{value}'") from error
