@@ -2,7 +2,8 @@
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-# Lockstep traffic must not be lost: reliable, and deep enough for a burst.
+# Lockstep traffic that must not be lost (a client's commands, the tests' readers): reliable,
+# and deep enough for a burst.
 LOCKSTEP_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10,
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
