@@ -1,9 +1,11 @@
 """Free-space lockstep benchmark (joint control): steps/s and real-time factor of the graph.
 
-Measures (1) pure physics + control in one Python loop (no ROS), (2) the graph as separate
-processes, (3) the graph with --single-process (lockstep topics on the intra-process bus),
-(4) the same with --no-intra-process (on the middleware); the messaging overhead per step is
-the graph time per step minus the pure time per step. Prints a table, then one JSON line.
+Measures (1) pure physics + control in one Python loop (no ROS), (2) the graph's own cores in
+one loop (no ROS: the world, the sensor chain and the controller cycle, as the offline trials
+run them), (3) the graph as separate processes, (4) the graph with --single-process (lockstep
+topics on the intra-process bus), (5) the same with --no-intra-process (on the middleware);
+the messaging overhead per step is the graph time per step minus the pure time per step, and
+what the graph adds, minus the cores' time per step. Prints a table, then one JSON line.
 """
 
 import argparse
@@ -15,10 +17,12 @@ import time
 import numpy as np
 
 from adept_common.resources import share_file
-from adept_common.robot import RobotModel
+from adept_common.robot import HOME_Q, RobotModel
+from adept_nac.admittance import default_gains
 from adept_nac.control import actuator_command, default_pd_gains, IdentifiedParams, JointPd
 from adept_sim.plant import load_plant
 from adept_sim.world import AdeptWorld
+from assembly_rigs.closed_loop import ClosedLoop
 from assembly_rigs.graph import lockstep_rate
 
 PURE_STEPS = 20000
@@ -42,6 +46,18 @@ def pure_rate() -> float:
     return rate
 
 
+def cores_rate() -> float:
+    """The graph's cores in one loop (ClosedLoop, joint PD holding its pose), no messaging."""
+    loop = ClosedLoop(mode='pd', gains=default_gains(), q0=HOME_Q)
+    loop.cycle.push_joint_target(loop.now_ns, np.array(HOME_Q))
+    start = time.perf_counter()
+    for _ in range(PURE_STEPS):
+        loop.cycle_step()
+    rate = PURE_STEPS / (time.perf_counter() - start)
+    loop.close()
+    return rate
+
+
 def main(argv=None) -> None:
     """Run the measurements and print the table and the JSON line."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -49,6 +65,7 @@ def main(argv=None) -> None:
                         help='measure one graph configuration (plus the pure loop)')
     args = parser.parse_args(argv)
     pure = pure_rate()
+    cores = cores_rate()
     # The foundation's figure: joint control (pd), as in the pure loop; NAC: nac_claims.py.
     pd = ['--params-file', str(share_file('config/joint_control.yaml'))]
     separate = lockstep_rate(pd) if args.only != 'single' else float('nan')
@@ -58,6 +75,7 @@ def main(argv=None) -> None:
     single_dds = lockstep_rate(pd + ['--single-process', '--no-intra-process']) \
         if args.only != 'separate' else float('nan')
     rows = [('pure physics + control (no ROS)', pure, None),
+            ("the graph's cores in one loop", cores, None),
             ('graph, separate processes', separate, 1500.0),
             ('graph, --single-process', single, 4000.0),
             ('  the same, --no-intra-process', single_dds, None)]
@@ -66,14 +84,17 @@ def main(argv=None) -> None:
     for name, rate, target in rows:
         print(f'{name:<36}{rate:>10.0f}{rate / 1000:>8.2f}'
               f"{'' if target is None else f'{target:>9.0f}'}")
-    figures = {'pure_steps_per_s': round(pure)}
+    figures = {'pure_steps_per_s': round(pure), 'cores_steps_per_s': round(cores)}
     for name, rate in (('separate', separate), ('single', single), ('single_dds', single_dds)):
         if math.isnan(rate):
             continue
         overhead_ms = (1 / rate - 1 / pure) * 1e3
-        print(f'messaging overhead per step, {name}: {overhead_ms:.3f} ms')
+        added_ms = (1 / rate - 1 / cores) * 1e3
+        print(f'messaging overhead per step, {name}: {overhead_ms:.3f} ms '
+              f"(beyond the graph's cores: {added_ms:.3f} ms)")
         figures.update({f'{name}_steps_per_s': round(rate), f'{name}_rtf': round(rate / 1000, 3),
-                        f'overhead_ms_{name}': round(overhead_ms, 3)})
+                        f'overhead_ms_{name}': round(overhead_ms, 3),
+                        f'added_ms_{name}': round(added_ms, 3)})
     print(json.dumps(figures))
     sys.stdout.flush()
 
