@@ -337,12 +337,13 @@ class SimNode(Node):
         self.breakaway_pub.publish(String(data=json.dumps(
             {'tripped': tripped is not None, **(tripped or {})})))
 
-    def _publish_state(self) -> None:
+    def _publish_state(self, again: bool = False) -> None:
+        """Publish step k (again: the same step re-offered, its markers not repeated)."""
         stamp = self.world.step_count * self.dt_ns
         state = self.world.arm_state()
         if self.world.step_count % self.clock_period == 0:
             self.clock_pub.publish(self.clock_layout.encode(stamp))
-        if self.markers_period and self.world.step_count % self.markers_period == 0 \
+        if self.markers_period and not again and self.world.step_count % self.markers_period == 0 \
                 and self.markers_pub.get_subscription_count():     # only when watched
             self._publish_markers(stamp)
         self.joint_pub.publish(self.joint_layout.encode(
@@ -400,7 +401,7 @@ class SimNode(Node):
                                               'misses)', throttle_duration_sec=1.0)
                     self._advance()
                 else:
-                    self._publish_state()   # nobody answers yet: offer step k again
+                    self._publish_state(again=True)   # nobody answers yet: offer step k again
                 deadline = time.monotonic() + self.world.dt_s
             else:
                 remaining = deadline - time.monotonic()

@@ -45,6 +45,30 @@ def test_unknown_clock_mode_is_refused(node):
 
 
 @pytest.mark.parametrize('node', [sim], indirect=True)
+def test_a_step_offered_again_repeats_its_state_not_its_markers(node):
+    import time
+    from rclpy.experimental import EventsExecutor
+    # No controller answers: adept_sim offers step 0 again every lockstep_timeout_s. A bag
+    # recorded meanwhile had one /scene/markers per offer (93 markers for 82 periods).
+    assert node.set_parameters([Parameter('lockstep_timeout_s', value=0.02)])[0].successful
+    node.timeout_s = 0.02
+    states, markers = [], []
+    node.joint_pub.publish = states.append
+    node.markers_pub.get_subscription_count = lambda: 1            # watched
+    node.markers_pub.publish = markers.append
+    node._publish_state()                                          # step 0, as at start-up
+    executor = EventsExecutor()
+    executor.add_node(node)
+    stop_at = time.monotonic() + 0.5
+    try:
+        node.spin(executor, lambda: time.monotonic() < stop_at)
+    finally:
+        executor.remove_node(node)
+    assert node.world.step_count == 0 and len(states) > 5
+    assert len(markers) == 1
+
+
+@pytest.mark.parametrize('node', [sim], indirect=True)
 def test_a_second_simulator_in_the_domain_is_reported(node):
     import time
     from rclpy.qos import QoSProfile
