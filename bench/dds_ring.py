@@ -102,9 +102,8 @@ def role_main(role: str, readers: str, steps: int) -> None:
 
 def ring_rate(readers: str, steps: int, timeout_s: float) -> float:
     """Start the three processes, return the sim's steps per second (NaN if it stalls)."""
-    from assembly_rigs.graph import isolated_domain_id
-    env = dict(os.environ, ROS_DOMAIN_ID=str(isolated_domain_id()),
-               ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
+    from assembly_rigs.graph import isolated_domain_id, isolated_env
+    env = isolated_env(isolated_domain_id())
     command = [sys.executable, os.path.abspath(__file__), '--role']
     others = [subprocess.Popen(command + [role, '--readers', readers], env=env,
                                stdout=subprocess.DEVNULL) for role in ('sensor', 'control')]
