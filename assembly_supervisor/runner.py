@@ -121,6 +121,7 @@ class SupervisorCore:
         self.task = None                 # the fixture adept_sim reports (a task object)
         self.controller_mode = None      # from /nac/mode
         self.controller_alive = True     # nac_controller in the ROS graph (the node tells)
+        self.controller_unsubscribed = ()   # our command topics it does not read (the node)
         self.controller_missing_since = None
         self.progress = None             # (wall, sim time) where the stall window began
         self.sensor_tared = False
@@ -173,6 +174,9 @@ class SupervisorCore:
             return 'no controller: nothing on /nac/mode (is nac_controller running?)'
         if not self.controller_alive:
             return 'no controller: nac_controller is not in the ROS graph (it exited?)'
+        if self.controller_unsubscribed:
+            return (f"nac_controller does not subscribe {', '.join(self.controller_unsubscribed)}"
+                    " (remapped on one side only?): the assembly's commands would not reach it")
         return ''
 
     def request_start(self, run, params, now_wall: float, *, settings: dict = None) -> Actions:

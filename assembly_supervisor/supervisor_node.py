@@ -156,7 +156,7 @@ class SupervisorNode(Node):
 
     # --- services ----------------------------------------------------------------------
     def _on_start(self, name: str, request, response):
-        self.core.controller_alive = self._controller_alive()
+        self._check_controller()
         reason = self.core.not_ready(name, time.monotonic())
         params = None
         if not reason:
@@ -331,8 +331,20 @@ class SupervisorNode(Node):
         return CONTROLLER_NODE in self.get_node_names() \
             and (beat is None or time.monotonic() - beat < CONTROLLER_SILENT_S)
 
-    def _watchdog(self) -> None:
+    def _controller_unsubscribed(self) -> tuple:
+        """Our command topics (as resolved, remappings applied) nac_controller does not read."""
+        return tuple(publisher.topic_name
+                     for publisher in (self.attractor_pub, self.velocity_pub, self.force_pub)
+                     if not any(info.node_name == CONTROLLER_NODE for info in
+                                self.get_subscriptions_info_by_topic(publisher.topic_name)))
+
+    def _check_controller(self) -> None:
         self.core.controller_alive = self._controller_alive()
+        self.core.controller_unsubscribed = self._controller_unsubscribed() \
+            if self.core.controller_alive else ()
+
+    def _watchdog(self) -> None:
+        self._check_controller()
         self.core.clock_publishers = self.count_publishers('/clock')
         self._act(self.core.watchdog(time.monotonic()))
 
@@ -350,16 +362,19 @@ class SupervisorNode(Node):
             arrived = core.last_arrival.get(stream)
             values[f'{stream}_age_s'] = f'{now - arrived:.2f}' if arrived is not None else 'never'
         values['controller_alive'] = core.controller_alive
+        values['controller_unsubscribed'] = ' '.join(core.controller_unsubscribed) or '-'
         values['breakaway'] = core.breakaway or 'engaged'
         level, message = DiagnosticStatus.OK, 'running' if core.running else 'idle'
         if core.task is not None:
             values['task_seed'] = core.task.seed
             if not core.running:
                 values['start_refused_because'] = core.not_ready(core.task.name, now) or '-'
-        if core.breakaway or not core.controller_alive:
+        if core.breakaway or not core.controller_alive or core.controller_unsubscribed:
             level = DiagnosticStatus.WARN
-            message = f'{message}; ' + ('break-away tripped' if core.breakaway
-                                        else 'no live nac_controller')
+            message = f'{message}; ' + (
+                'break-away tripped' if core.breakaway else 'no live nac_controller'
+                if not core.controller_alive else
+                f"nac_controller does not read {' '.join(core.controller_unsubscribed)}")
         publish_diagnostics(self, self.diag_pub, diagnostic_status(
             self, level=level, message=message, values=values))
 

@@ -342,6 +342,18 @@ def running_core(seconds=100.0):
     return core
 
 
+def test_core_refuses_a_start_the_controller_would_not_hear():
+    core = ready_core()
+    assert core.not_ready('tiny', 100.0) == ''
+    core.controller_unsubscribed = ('/nac/force_command',)
+    reason = core.not_ready('tiny', 100.0)
+    assert 'nac_controller does not subscribe /nac/force_command' in reason
+    core.controller_alive = False                   # the graver reason first
+    assert 'not in the ROS graph' in core.not_ready('tiny', 100.0)
+    core.controller_alive, core.controller_unsubscribed = True, ()
+    assert core.not_ready('tiny', 100.0) == ''
+
+
 def test_core_refuses_starts_and_fails_runs_without_a_live_controller():
     core = ready_core()
     core.controller_alive = False            # /nac/mode is latched: it outlives the node

@@ -1,5 +1,7 @@
 """Nodes with real rclpy in this process: invalid parameters are refused with a reason."""
 
+import time
+
 from diagnostic_msgs.msg import DiagnosticStatus
 import numpy as np
 import pytest
@@ -259,6 +261,59 @@ def test_supervisor_refuses_to_start_without_a_ready_graph(node):
     assert 'no joint states and wrench of the same step lately' in response.message
     response = node._on_abort(Trigger.Request(), Trigger.Response())
     assert not response.success and response.message == 'no assembly is running'
+
+
+def test_supervisor_refuses_a_start_nac_controller_would_not_hear(ros):
+    from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import String
+    from std_srvs.srv import Trigger
+
+    from adept_sim.fixtures.peg_in_hole import peg_in_hole_task
+    from assembly_supervisor.supervisor_node import SupervisorNode
+    supervisor = SupervisorNode(cli_args=['--ros-args', '-r',
+                                          '/nac/attractor_velocity:=/elsewhere'])
+    controller = rclpy.create_node('nac_controller')        # reads two of the three
+    other = rclpy.create_node('not_the_controller')           # reads the third
+    executor = SingleThreadedExecutor()
+    try:
+        controller.create_subscription(PoseStamped, '/nac/attractor', lambda m: None, 10)
+        controller.create_subscription(TwistStamped, '/nac/attractor_velocity',
+                                       lambda m: None, 10)
+        other.create_subscription(WrenchStamped, '/nac/force_command', lambda m: None, 10)
+        for each in (supervisor, controller, other):
+            executor.add_node(each)
+        supervisor._on_task(String(data=peg_in_hole_task(2, layers=2).to_json()))
+        supervisor._on_mode(String(data='nac'))
+        supervisor.core.sensor_tared = True
+        supervisor.core.step(0, np.zeros(4), np.zeros(4), 100.0)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            supervisor._check_controller()
+            if supervisor.core.controller_alive and len(
+                    supervisor.core.controller_unsubscribed) == 2 \
+                    and supervisor.count_subscribers('/nac/force_command') == 1:
+                break
+        assert supervisor.core.controller_unsubscribed == ('/elsewhere', '/nac/force_command')
+        supervisor.core.last_sense_wall = time.monotonic()
+        response = supervisor._on_start('peg_in_hole', Trigger.Request(), Trigger.Response())
+        assert not response.success
+        assert 'nac_controller does not subscribe /elsewhere, /nac/force_command' in \
+            response.message
+        controller.create_subscription(TwistStamped, '/elsewhere', lambda m: None, 10)
+        controller.create_subscription(WrenchStamped, '/nac/force_command', lambda m: None, 10)
+        deadline = time.monotonic() + 10.0
+        while supervisor.core.controller_unsubscribed and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            supervisor._check_controller()
+        assert supervisor.core.controller_unsubscribed == ()
+        assert 'does not subscribe' not in supervisor.core.not_ready('peg_in_hole',
+                                                                     time.monotonic())
+    finally:
+        executor.shutdown()
+        for each in (supervisor, controller, other):
+            each.destroy_node()
 
 
 @pytest.mark.parametrize('node', [sim], indirect=True)
