@@ -6,6 +6,7 @@ on the robot (ft_sensor's /ft_sensor/wrench; Mz is the same at the sensor and th
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 
@@ -21,6 +22,13 @@ MODES = ('nac', 'nac_original', 'ifc')
 # which is below the real friction (thesis 3.2), so friction minus feed-forward stays
 # dissipative; a narrow ramp on the nut is what rejects the J3/J4 coupling (claim 5).
 FRICTION_FF_VELOCITY = np.array([0.05, 0.05, 0.003, 0.5])
+
+# The model's elbow stays this far from the stretched arm (q2 = 0, where the Jacobian is
+# singular): an attractor beyond the reach would pull the model through it, and the robot
+# after it, flipping the elbow from side to side; near it, the joint velocity of a task-space
+# velocity grows as 1 / sin q2 (at q2 = 1e-6, J4's viscous feed-forward was 2548).
+ELBOW_MIN_RAD = 0.05
+ELBOW_MIN_SIN = math.sin(ELBOW_MIN_RAD)
 
 # Admittance defaults (SI; x, y, z, yaw): z damping ratio 0.8 on the 18 kg of J3, the stiff
 # inner servo of eq. (4.4) critically damped on the identified joint inertias.
@@ -111,6 +119,7 @@ class StepInfo:
     f_vir: np.ndarray
     distance_clamped: bool
     wrench_clamped: bool
+    model_limited: bool = False     # the model stopped at a joint limit or the elbow bound
 
 
 class AdmittanceController:
@@ -133,6 +142,8 @@ class AdmittanceController:
         self.inertia_diagonal = np.asarray(ident.inertia, float)
         self.theta = None
         self.omega = None
+        self.joint_lower = model.lower.tolist()       # the model keeps within the robot's
+        self.joint_upper = model.upper.tolist()
 
     def reset(self, q: np.ndarray) -> None:
         """Put the model at rest on the robot (bumpless start or mode switch)."""
@@ -184,13 +195,13 @@ class AdmittanceController:
         tau_model = jacobian_m.T @ (f_vir + np.asarray(f_env, float))        # eq. (4.2)
         alpha = tau_model / self.inertia_diagonal        # eq. (4.3), H diagonal
         self.omega = self._capped(jacobian_m, self.omega + alpha * self.dt_s)
-        self.theta = self.theta + self.omega * self.dt_s
+        limited = self._advance_model()
         tau = (self.gains.kp * (self.theta - q) + self.gains.kv * (self.omega - qd)
                + jacobian.T @ f_vir)                                          # eq. (4.4)
         # Sign of the friction to compensate: the measured motion plus the planned one (the
         # attractor's velocity in joint space), which announces reversals ahead of the robot.
         v_attr = np.asarray(v_attr, float)
-        moving = any_true(v_attr)
+        moving = any_true(v_attr) and abs(math.sin(q[1])) >= ELBOW_MIN_SIN
         planned = np.linalg.solve(jacobian, v_attr) if moving else 0.0
         psi_dot = model.coupling.actuator_positions(qd + planned)
         friction_ff = self.ident.coulomb_friction \
@@ -200,7 +211,42 @@ class AdmittanceController:
             # the measured velocity it would be negative damping.
             friction_ff = friction_ff + self.ident.viscous_friction \
                 * model.coupling.actuator_positions(planned)
-        return tau, friction_ff, StepInfo(f_vir, dc, wc)
+        return tau, friction_ff, StepInfo(f_vir, dc, wc, limited)
+
+    def _advance_model(self) -> bool:
+        """Integrate the model's joints (eq. 4.3) within the robot's reach; True if stopped.
+
+        A joint that would pass its limit, or the elbow that would come closer than
+        ELBOW_MIN_RAD to the stretched arm on its side, stops there with its speed zeroed.
+        A model already beyond a bound (reset on a robot there) is not pushed back: it only
+        cannot go further.
+        """
+        theta = self.theta + self.omega * self.dt_s
+        values = theta.tolist()
+        lo, hi = self.joint_lower, self.joint_upper
+        q1, q2, q3, q4 = values
+        if lo[0] <= q1 <= hi[0] and lo[1] <= q2 <= hi[1] and lo[2] <= q3 <= hi[2] \
+                and lo[3] <= q4 <= hi[3] and abs(q2) >= ELBOW_MIN_RAD \
+                and (q2 >= 0.0) == (self.theta.item(1) >= 0.0):
+            self.theta = theta                                 # within every bound
+            return False
+        before = self.theta.tolist()
+        lower = [min(lo, b) for lo, b in zip(self.joint_lower, before)]
+        upper = [max(hi, b) for hi, b in zip(self.joint_upper, before)]
+        side = 1.0 if before[1] >= 0.0 else -1.0
+        elbow = min(ELBOW_MIN_RAD, side * before[1])          # |q2| may not fall below this
+        if side > 0.0:
+            lower[1] = max(lower[1], elbow)
+        else:
+            upper[1] = min(upper[1], -elbow)
+        limited = False
+        for i, value in enumerate(values):
+            if value < lower[i] or value > upper[i]:
+                values[i] = lower[i] if value < lower[i] else upper[i]
+                self.omega[i] = 0.0
+                limited = True
+        self.theta = np.array(values) if limited else theta
+        return limited
 
     def _capped(self, jacobian: np.ndarray, omega: np.ndarray) -> np.ndarray:
         """Return the model's joint speeds with its task speed within max_model_speed."""
@@ -211,6 +257,8 @@ class AdmittanceController:
         speed = jacobian @ omega
         if all_true(np.abs(speed) <= limit):
             return omega
+        if abs(math.sin(self.theta[1])) < ELBOW_MIN_SIN:     # near singular: scale, no solve
+            return omega * float(np.min(limit / np.maximum(np.abs(speed), 1e-300)))
         return np.linalg.solve(jacobian, clip(speed, -limit, limit))
 
     def cartesian_inertia(self, q: np.ndarray) -> np.ndarray:

@@ -279,6 +279,7 @@ class ControllerNode(Node):
                 'mode': c.mode, 'cycles': c.cycles, 'rejected_inputs': self.rejected,
                 'saturated_cycles': c.saturated_cycles,
                 'distance_clamps': c.distance_clamps, 'wrench_clamps': c.wrench_clamps,
+                'model_limit_stops': c.model_limit_stops,
                 'attractor_clamps': c.attractor_clamps, 'force_clamps': c.force_clamps,
                 'velocity_clamps': c.velocity_clamps, 'sensed_clamps': c.sensed_clamps,
                 'nonfinite_commands': c.nonfinite_commands,

@@ -77,6 +77,7 @@ class ControllerCycle:
         self.last_wrench_ns = None
         self.cycles = 0
         self.distance_clamps = 0
+        self.model_limit_stops = 0      # cycles the admittance model stopped at its reach
         self.wrench_clamps = 0
         self.attractor_clamps = 0        # attractors moved onto the workspace
         self.force_clamps = 0            # force commands beyond the wrench limits
@@ -224,6 +225,7 @@ class ControllerCycle:
                 q, qd, self.attractor, attractor_velocity, f_env, override)
             self.distance_clamps += info.distance_clamped
             self.wrench_clamps += info.wrench_clamped
+            self.model_limit_stops += info.model_limited
             state = self.admittance.theta
             f_vir = info.f_vir
         command = actuator_command(tau_joint, self.model.coupling, self.ident,

@@ -108,3 +108,64 @@ def test_the_model_speed_cap_holds_a_released_pull_to_its_speed(model, ident, ca
     else:
         assert fastest > 2 * 0.03
     assert reached == pytest.approx(0.02, abs=0.002)
+
+
+def reach_pull(model, q):
+    """An attractor 0.3 m beyond the reach, along the radius through the tip at q."""
+    pose = model.forward_kinematics(q)
+    outward = pose[:2] / np.hypot(*pose[:2])
+    far = pose.copy()
+    far[:2] = outward * (model.l1_m + model.l2_m + 0.3)
+    return far, np.array([*(0.05 * outward), 0.0, 0.0])
+
+
+@pytest.mark.parametrize('q2', [0.0, 1e-9, 1e-6])
+def test_a_robot_at_the_stretched_arm_gets_a_finite_bounded_command(model, ident, q2):
+    # At q2 = 0 the Jacobian is singular: a moving attractor's joint velocity was a
+    # LinAlgError there, and 1 / sin q2 beside it (J4's viscous feed-forward 2548 at 1e-6).
+    q = np.array([0.3, q2, -0.1, 0.2])
+    far, velocity = reach_pull(model, q)
+    for mode in ('nac', 'nac_original'):
+        controller = make(model, ident, mode=mode, max_model_speed=[0.03, 0.03, 0.0, 0.0])
+        controller.reset(q)
+        for _ in range(20):
+            tau, friction_ff, _ = controller.update(q, np.zeros(4), far, velocity,
+                                                    np.zeros(4), ForceOverride.none())
+            assert np.all(np.isfinite(tau)) and np.all(np.isfinite(controller.theta))
+            assert np.all(np.abs(friction_ff) <= np.asarray(ident.coulomb_friction) + 1e-12)
+
+
+def test_the_model_stops_short_of_the_stretched_arm_on_its_side(model, ident):
+    from adept_nac.admittance import ELBOW_MIN_RAD
+    for sign in (1.0, -1.0):
+        q = np.array([0.3, sign * 0.3, -0.1, 0.2])
+        far, velocity = reach_pull(model, q)
+        controller = make(model, ident)
+        controller.reset(q)
+        limited = []
+        for _ in range(3000):               # the robot held where it is: the model runs
+            _, _, info = controller.update(q, np.zeros(4), far, velocity, np.zeros(4),
+                                           ForceOverride.none())
+            limited.append(info.model_limited)
+            assert sign * controller.theta[1] >= ELBOW_MIN_RAD - 1e-12
+        assert controller.theta[1] == pytest.approx(sign * ELBOW_MIN_RAD)
+        assert controller.omega[1] == 0.0 and limited[-1] and not limited[0]
+
+
+def test_the_model_stops_at_the_joint_limits_and_is_not_pushed_back_from_beyond(model, ident):
+    q = np.array([0.3, math.pi / 2, -0.01, 0.2])
+    above = model.forward_kinematics(q) + np.array([0.0, 0.0, 0.1, 0.0])   # J3 tops at 0
+    controller = make(model, ident)
+    controller.reset(q)
+    for _ in range(2000):
+        controller.update(q, np.zeros(4), above, np.zeros(4), np.zeros(4),
+                          ForceOverride.none())
+    assert controller.theta[2] == model.upper[2] and controller.omega[2] == 0.0
+    inside = np.array([0.3, 0.01, -0.1, 0.2])          # reset within the elbow bound
+    far, velocity = reach_pull(model, inside)
+    controller.reset(inside)
+    for _ in range(500):
+        _, _, info = controller.update(inside, np.zeros(4), far, velocity, np.zeros(4),
+                                       ForceOverride.none())
+        assert controller.theta[1] >= 0.01 - 1e-12     # not further in, not pushed out
+    assert info.model_limited

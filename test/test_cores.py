@@ -181,7 +181,8 @@ def test_cycle_clamps_absurd_velocities_and_sensed_wrenches_and_never_outputs_na
 
 def cycle_parts_info():
     from types import SimpleNamespace
-    return SimpleNamespace(distance_clamped=False, wrench_clamped=False, f_vir=np.zeros(4))
+    return SimpleNamespace(distance_clamped=False, wrench_clamped=False, model_limited=False,
+                           f_vir=np.zeros(4))
 
 
 # --- the supervisor's command throttle and core ---------------------------------------------
