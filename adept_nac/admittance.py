@@ -30,6 +30,13 @@ FRICTION_FF_VELOCITY = np.array([0.05, 0.05, 0.003, 0.5])
 ELBOW_MIN_RAD = 0.05
 ELBOW_MIN_SIN = math.sin(ELBOW_MIN_RAD)
 
+# Poses over which the gains' integration is checked (integration_radius): the elbow from the
+# bound to the joint limit on both sides, the arm turned by quarter steps (the x-y axes turn
+# with it; a half turn only flips their signs).
+CHECK_SHOULDER_RAD = (0.0, math.pi / 4, math.pi / 2, 3 * math.pi / 4)
+CHECK_ELBOWS = 12
+AXES = ('x', 'y', 'z', 'yaw')
+
 # Admittance defaults (SI; x, y, z, yaw): z damping ratio 0.8 on the 18 kg of J3, the stiff
 # inner servo of eq. (4.4) critically damped on the identified joint inertias.
 DEFAULT_ADMITTANCE = {
@@ -144,6 +151,65 @@ class AdmittanceController:
         self.omega = None
         self.joint_lower = model.lower.tolist()       # the model keeps within the robot's
         self.joint_upper = model.upper.tolist()
+        self._inverse_inertias = None                 # task-space, over CHECK poses (lazily)
+        self._checked = None                          # the last gains found stable
+        self.check_gains(gains)
+
+    def task_inverse_inertias(self) -> list:
+        """Return the model's task-space inverse inertia J H^-1 J^T per check pose, (q, M^-1)."""
+        if self._inverse_inertias is None:
+            model, h_inverse = self.model, np.diag(1.0 / self.inertia_diagonal)
+            elbow = np.linspace(ELBOW_MIN_RAD, min(-model.lower[1], model.upper[1]),
+                                CHECK_ELBOWS)
+            poses = [np.array([q1, side * q2, 0.5 * (model.lower[2] + model.upper[2]), 0.0])
+                     for q1 in CHECK_SHOULDER_RAD for side in (1.0, -1.0) for q2 in elbow]
+            self._inverse_inertias = [(q, model.jacobian(q) @ h_inverse @ model.jacobian(q).T)
+                                      for q in poses]
+        return self._inverse_inertias
+
+    def integration_radius(self, gains: 'AdmittanceGains') -> tuple:
+        """Largest spectral radius of the model's step (eq. 4.3) over the check poses, (r, q).
+
+        Linearised about rest, one cycle maps (p, v) of the model under the virtual spring
+        and damper (eq. 4.5, attractor at rest) to
+        v' = v - dt M^-1 (K p + B v), p' = p + dt v', M^-1 = J H^-1 J^T at the pose;
+        above 1, the model's own integration diverges until the distance and wrench clamps
+        hold it, and it chatters at max_wrench (for one axis: b dt / m < 2 and
+        (k dt^2 + 2 b dt) / m < 4, m its apparent inertia).
+        """
+        dt, eye = self.dt_s, np.eye(4)
+        worst = (0.0, None)
+        for q, m_inverse in self.task_inverse_inertias():
+            spring, damping = dt * m_inverse @ gains.k_vir, eye - dt * m_inverse @ gains.b_vir
+            step = np.block([[eye - dt * spring, dt * damping], [-spring, damping]])
+            radius = float(np.max(np.abs(np.linalg.eigvals(step))))
+            if radius > worst[0]:
+                worst = (radius, q)
+        return worst
+
+    def check_gains(self, gains: 'AdmittanceGains') -> None:
+        """Refuse gains whose model integration at dt_s diverges (ControlConfigError)."""
+        if gains is self._checked:
+            return
+        radius, q = self.integration_radius(gains)
+        if radius > 1.0 + 1e-9:
+            m_inverse = np.max([np.diag(mi) for _, mi in self.task_inverse_inertias()], axis=0)
+            dt, k, b = self.dt_s, np.diag(gains.k_vir), np.diag(gains.b_vir)
+            over = []
+            for i, mi in enumerate(m_inverse.tolist()):
+                b_max = 2.0 / (dt * mi)                       # per axis: b dt / m < 2
+                k_max = 4.0 / (dt * dt * mi) - 2.0 * b[i] / dt  # (k dt^2 + 2 b dt) / m < 4
+                if b[i] >= b_max:
+                    over.append(f'{AXES[i]} (b_vir {b[i]:g} above {b_max:.3g})')
+                elif k[i] >= k_max:
+                    over.append(f'{AXES[i]} (k_vir {k[i]:g} above {k_max:.3g} with b_vir '
+                                f'{b[i]:g})')
+            raise ControlConfigError(
+                f'k_vir and b_vir make the NAC model diverge at {dt * 1e3:g} ms cycles '
+                f'(spectral radius {radius:.3g} with the elbow at {q[1]:.2f} rad)'
+                + (f": too high on {', '.join(over)}" if over else
+                   ': lower them (their off-diagonal terms couple the axes)'))
+        self._checked = gains
 
     def reset(self, q: np.ndarray) -> None:
         """Put the model at rest on the robot (bumpless start or mode switch)."""

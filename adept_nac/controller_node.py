@@ -146,6 +146,8 @@ class ControllerNode(Node):
                 if any(name in overrides for name in ADMITTANCE_PARAMETERS) else None
             raw = self._raw_from(overrides) \
                 if any(name in overrides for name in RAW_PARAMETERS) else None
+            if admittance is not None:
+                self.cycle.admittance.check_gains(admittance)    # before anything is applied
         except ControlConfigError as error:
             return refuse(str(error))
         # Applied between cycles, never mid-cycle.

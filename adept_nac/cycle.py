@@ -99,7 +99,8 @@ class ControllerCycle:
         self.pending_gains = gains
 
     def request_admittance(self, gains: AdmittanceGains) -> None:
-        """Swap in new admittance gains at the next cycle."""
+        """Swap in new admittance gains at the next cycle (ControlConfigError: unstable)."""
+        self.admittance.check_gains(gains)
         self.pending_admittance = gains
 
     def request_raw(self, settings: RawSettings) -> None:

@@ -19,6 +19,7 @@ from adept_common.params import ParamError
 from adept_common.robot import HOME_Q
 from adept_common.timebase import ns_to_seconds, seconds_to_ns
 from adept_nac.admittance import AdmittanceGains, default_gains, ForceOverride
+from adept_nac.control import ControlConfigError
 from adept_sim.world import WorldError
 from assembly_rigs.closed_loop import ClosedLoop
 from assembly_supervisor.runner import SupervisorCore
@@ -157,10 +158,14 @@ def _apply(actions, loop: ClosedLoop, core: SupervisorCore) -> None:
     """Do what the supervisor core asked, as the node graph would (without messaging)."""
     if actions.configure is not None:
         configure = actions.configure
-        loop.cycle.request_mode(configure['mode'])
-        if configure['settings']:
-            loop.cycle.request_admittance(gains_from_settings(configure['settings']))
-        core.configured('controller', True)
+        try:
+            if configure['settings']:          # refused as nac_controller refuses them
+                loop.cycle.request_admittance(gains_from_settings(configure['settings']))
+        except ControlConfigError as error:
+            core.configured('controller', False, str(error))
+        else:
+            loop.cycle.request_mode(configure['mode'])
+            core.configured('controller', True)
         loop.world.set_rcc_locked(configure['rcc_locked'])
         core.configured('rcc', True)
     if actions.command is not None:

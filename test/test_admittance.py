@@ -169,3 +169,75 @@ def test_the_model_stops_at_the_joint_limits_and_is_not_pushed_back_from_beyond(
                                        ForceOverride.none())
         assert controller.theta[1] >= 0.01 - 1e-12     # not further in, not pushed out
     assert info.model_limited
+
+
+def registered_settings():
+    """Every registered assembly's gains, for each controller and strategy it offers."""
+    from dataclasses import fields
+
+    from adept_common import registry
+    for name in registry.names():
+        spec = registry.assembly(name)
+        choices = {f.name: f.metadata.get('choices') for f in fields(spec.params)}
+        for controller in choices.get('controller') or ('nac',):
+            for strategy in choices.get('strategy') or (None,):
+                values = {'controller': controller}
+                if strategy is not None:
+                    values['strategy'] = strategy
+                yield f'{name} {values}', spec.controller_settings(spec.create_params(**values))
+
+
+def test_every_registered_assemblys_gains_integrate_stably(model, ident):
+    from adept_nac.admittance import DEFAULT_ADMITTANCE, default_gains
+    controller = make(model, ident)
+    seen = 0
+    for label, settings in registered_settings():
+        gains = default_gains(**{k: v for k, v in settings.items() if k in DEFAULT_ADMITTANCE})
+        radius, _ = controller.integration_radius(gains)
+        assert radius <= 1.0, (label, radius)
+        seen += 1
+    assert seen >= 8
+
+
+def settle_yaw(model, ident, b_yaw):
+    """The model alone (robot held) pulled 0.1 rad in yaw: the last 0.2 s of its yaw wrench."""
+    controller = make(model, ident)
+    damped = [150.0, 150.0, 370.0, b_yaw]
+    controller.gains = AdmittanceGains.create(**{**GOOD, 'b_vir': damped})
+    controller.reset(Q)
+    target = model.forward_kinematics(Q) + np.array([0.0, 0.0, 0.0, 0.1])
+    wrench = []
+    for _ in range(1500):
+        _, _, info = controller.update(Q, np.zeros(4), target, np.zeros(4), np.zeros(4),
+                                       ForceOverride.none())
+        wrench.append(info.f_vir[3])
+    return np.array(wrench[-200:]), controller
+
+
+@pytest.mark.parametrize('b_yaw', [14.0, 17.0])
+def test_gains_are_refused_exactly_where_the_model_chatters(model, ident, b_yaw):
+    # The yaw's apparent inertia is J4's 0.008 kg m^2: b dt / m passes 2 near b = 16.
+    from adept_nac.control import ControlConfigError
+    wrench, controller = settle_yaw(model, ident, b_yaw)
+    if b_yaw < 15.9:
+        assert np.ptp(wrench) < 1e-3                       # settled
+        controller.check_gains(controller.gains)
+    else:
+        assert np.ptp(wrench) > 1.9 * GOOD['max_wrench'][3]    # +-max_wrench every cycle
+        with pytest.raises(ControlConfigError, match=r'too high on yaw \(b_vir 17 above 15\.'):
+            controller.check_gains(controller.gains)
+
+
+def test_unstable_gains_are_refused_with_the_axis_and_its_limit(model, ident):
+    from adept_nac.control import ControlConfigError
+    with pytest.raises(ControlConfigError, match=r'diverge at 1 ms cycles .* too high on x '
+                                                 r'\(k_vir 2e\+08 above'):
+        make(model, ident, k_vir=[2e8, 2000.0, 3000.0, 5.0])
+    coupled = np.diag([1.5e7, 1.5e7, 3000.0, 5.0])      # each below x's and y's 2.4e7
+    coupled[0, 1] = coupled[1, 0] = 1.4e7
+    with pytest.raises(ControlConfigError, match='off-diagonal terms couple the axes'):
+        make(model, ident, k_vir=list(coupled.ravel()))
+    controller = make(model, ident)
+    with pytest.raises(ControlConfigError, match='yaw'):
+        controller.check_gains(AdmittanceGains.create(**{**GOOD, 'b_vir': [150.0, 150.0,
+                                                                           370.0, 20.0]}))

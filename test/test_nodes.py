@@ -145,6 +145,14 @@ def test_admittance_gains_and_modes_are_validated_and_applied_between_cycles(nod
     assert node.set_parameters([Parameter('max_model_speed', value=[0.03, 0.03, 0.0, 0.0])])[
         0].successful
     assert list(node.cycle.pending_admittance.max_model_speed) == [0.03, 0.03, 0.0, 0.0]
+    # Gains the model cannot integrate at 1 ms are refused, nothing of the call applied.
+    before = node.cycle.pending_admittance
+    result = node.set_parameters_atomically([Parameter('mode', value='nac_original'),
+                                             Parameter('b_vir', value=[150.0, 150.0, 372.0,
+                                                                       20.0])])
+    assert not result.successful and 'too high on yaw (b_vir 20 above 15.' in result.reason
+    assert node.cycle.pending_admittance is before and node.cycle.pending_mode == 'ifc'
+    assert list(node.get_parameter('b_vir').value) == [150.0, 150.0, 372.0, 0.4]
 
 
 def joint_bytes(stamp_ns, q):

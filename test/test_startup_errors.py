@@ -40,6 +40,8 @@ def test_a_broken_parameter_file_is_one_line(tmp_path, name, content, expected):
     ('adept_sim', ('-p', 'clock_mode:=warp'), 'clock_mode must be one of'),
     ('nac_controller', ('-p', 'kp:=[1.0,2.0]'), 'kp needs 4 values, got 2'),
     ('nac_controller', ('--params-file', '/nonexistent/p.yaml'), 'No such file'),
+    ('nac_controller', ('-p', 'b_vir:=[150.0,150.0,372.0,20.0]'),
+     'k_vir and b_vir make the NAC model diverge at 1 ms cycles'),
     ('ft_sensor', ('-p', 'qos_overrides./joint_states.subscription.reliability:=sometimes'),
      'qos_overrides./joint_states.subscription.reliability must be one of best_effort, '
      "reliable, system_default, best_available; got 'sometimes'"),
