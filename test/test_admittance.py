@@ -172,19 +172,25 @@ def test_the_model_stops_at_the_joint_limits_and_is_not_pushed_back_from_beyond(
 
 
 def registered_settings():
-    """Every registered assembly's gains, for each controller and strategy it offers."""
+    """Every registered assembly's gains, for each controller and strategy it offers, with
+    its stiffness parameters at their defaults and, one at a time, at their highest."""
     from dataclasses import fields
 
     from adept_common import registry
     for name in registry.names():
         spec = registry.assembly(name)
-        choices = {f.name: f.metadata.get('choices') for f in fields(spec.params)}
-        for controller in choices.get('controller') or ('nac',):
-            for strategy in choices.get('strategy') or (None,):
+        meta = {f.name: f.metadata for f in fields(spec.params)}
+        stiff = [field for field, m in meta.items()
+                 if 'stiffness' in field and m.get('high') is not None]
+        for controller in meta.get('controller', {}).get('choices') or ('nac',):
+            for strategy in meta.get('strategy', {}).get('choices') or (None,):
                 values = {'controller': controller}
                 if strategy is not None:
                     values['strategy'] = strategy
-                yield f'{name} {values}', spec.controller_settings(spec.create_params(**values))
+                for changed in [{}] + [{field: meta[field]['high']} for field in stiff]:
+                    chosen = {**values, **changed}
+                    yield f'{name} {chosen}', spec.controller_settings(
+                        spec.create_params(**chosen))
 
 
 def test_every_registered_assemblys_gains_integrate_stably(model, ident):
@@ -196,7 +202,7 @@ def test_every_registered_assemblys_gains_integrate_stably(model, ident):
         radius, _ = controller.integration_radius(gains)
         assert radius <= 1.0, (label, radius)
         seen += 1
-    assert seen >= 8
+    assert seen >= 20
 
 
 def settle_yaw(model, ident, b_yaw):
