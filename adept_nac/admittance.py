@@ -297,8 +297,8 @@ class AdmittanceController:
             self.theta = theta                                 # within every bound
             return False
         before = self.theta.tolist()
-        lower = [min(lo, b) for lo, b in zip(self.joint_lower, before)]
-        upper = [max(hi, b) for hi, b in zip(self.joint_upper, before)]
+        lower = [min(limit, was) for limit, was in zip(lo, before)]
+        upper = [max(limit, was) for limit, was in zip(hi, before)]
         side = 1.0 if before[1] >= 0.0 else -1.0
         elbow = min(ELBOW_MIN_RAD, side * before[1])          # |q2| may not fall below this
         if side > 0.0:
