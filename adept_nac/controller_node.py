@@ -29,7 +29,7 @@ from adept_common.ros.node import (accept, describe, diagnostic_status, publish_
 from adept_common.ros.qos import LATCHED_QOS
 from adept_common.small_vectors import all_finite, finite_array
 from adept_common.stamp_sync import StampSync
-from adept_nac.admittance import (AdmittanceGains, DEFAULT_ADMITTANCE, default_gains,
+from adept_nac.admittance import (AdmittanceGains, AXES, DEFAULT_ADMITTANCE, default_gains,
                                   ForceOverride)
 from adept_nac.control import (ControlConfigError, DEFAULT_PD, IdentifiedParams, PdGains,
                                RawSettings)
@@ -286,7 +286,7 @@ class ControllerNode(Node):
                 'velocity_clamps': c.velocity_clamps, 'sensed_clamps': c.sensed_clamps,
                 'nonfinite_commands': c.nonfinite_commands,
                 'safe_hold': c.safe_hold, 'stale_sensor_cycles': c.stale_cycles,
-                'force_override': ' '.join('x y z yaw'.split()[i] for i in
+                'force_override': ' '.join(AXES[i] for i in
                                            np.flatnonzero(c.track.override.selection)),
                 'enabled': c.enabled, 'late_commands': c.track.late,
                 'target_reached': c.pd.settled}))
