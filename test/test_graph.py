@@ -18,7 +18,10 @@ from assembly_rigs.graph import (GraphProcess, isolated_domain_id, make_client,
 pytestmark = pytest.mark.graph
 
 TIMEOUT_S = 60.0
-END_NS = 4_000_000_000      # the slow move of the determinism test lasts beyond this
+# The slow move of the determinism test lasts beyond this. The outside reader joins whenever
+# discovery completes (3.2 s of sim time into a run on a loaded CI machine): 8 s leaves both
+# runs several seconds in common.
+END_NS = 8_000_000_000
 
 
 @pytest.fixture
@@ -84,7 +87,7 @@ def test_the_same_seed_gives_identical_joint_trajectories(tmp_path):
     assert np.all(np.diff(stamps) == 1_000_000), 'the outside reader missed joint states'
     # The client joins whenever discovery completes: compare every step both runs recorded.
     common = sorted(s for s in set(first) & set(second) if 1.0e9 <= s <= END_NS)
-    assert len(common) > 1000
+    assert len(common) > 2000
     start = first[common[0]]
     assert np.linalg.norm(np.subtract(first[common[-1]], start)) > 0.05   # it moved
     for stamp in common:
