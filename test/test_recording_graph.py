@@ -53,6 +53,12 @@ def test_record_replay_rerecord_gives_the_same_messages(tmp_path):
             def step():
                 return int(client.diagnostics.get('/adept_sim', {}).get('step', 0))
             assert wait_for(lambda: step() > 2500, client, 90.0), 'the graph did not run'
+
+            def recorder_took():      # the recorder may join late on a loaded machine
+                return int(client.diagnostics.get('/bag_recorder', {}).get('received', 0))
+            # /joint_states, /ft_sensor/wrench and /nac/state each 1 kHz: 2000+ joint states
+            assert wait_for(lambda: recorder_took() > 6000, client, 90.0), \
+                client.diagnostics.get('/bag_recorder')
         finally:
             client.close()
     # bringup stopped with SIGINT: the recorder finished its file.
