@@ -12,7 +12,9 @@ import numpy as np
 
 from adept_common.robot import RobotModel
 from adept_common.small_vectors import all_true, any_true, clip
-from adept_nac.control import ControlConfigError, finite_vector, IdentifiedParams
+from adept_nac.control import (ControlConfigError, finite_vector, IdentifiedParams,
+                               one_axis_excess, ServoCheck, spring_damper_radius,
+                               STABLE_RADIUS)
 
 MODES = ('nac', 'nac_original', 'ifc')
 # Actuator velocity (measured + planned) at which the Coulomb feed-forward reaches its full
@@ -137,7 +139,7 @@ class AdmittanceController:
     """
 
     def __init__(self, model: RobotModel, ident: IdentifiedParams, gains: AdmittanceGains,
-                 *, dt_s: float, mode: str = 'nac') -> None:
+                 *, dt_s: float, mode: str = 'nac', servo_check: ServoCheck = None) -> None:
         if mode not in MODES:
             raise ControlConfigError(f"mode must be one of {', '.join(MODES)}; got '{mode}'")
         self.model = model
@@ -153,6 +155,8 @@ class AdmittanceController:
         self.joint_upper = model.upper.tolist()
         self._inverse_inertias = None                 # task-space, over CHECK poses (lazily)
         self._checked = None                          # the last gains found stable
+        # The inner servo's check (a ControllerCycle shares its own with its joint PD).
+        self.servo_check = servo_check or ServoCheck(model, self.dt_s)
         self.check_gains(gains)
 
     def task_inverse_inertias(self) -> list:
@@ -171,44 +175,36 @@ class AdmittanceController:
         """Largest spectral radius of the model's step (eq. 4.3) over the check poses, (r, q).
 
         Linearised about rest, one cycle maps (p, v) of the model under the virtual spring
-        and damper (eq. 4.5, attractor at rest) to
-        v' = v - dt M^-1 (K p + B v), p' = p + dt v', M^-1 = J H^-1 J^T at the pose;
-        above 1, the model's own integration diverges until the distance and wrench clamps
-        hold it, and it chatters at max_wrench (for one axis: b dt / m < 2 and
-        (k dt^2 + 2 b dt) / m < 4, m its apparent inertia).
+        and damper (eq. 4.5, attractor at rest) as spring_damper_radius does, with
+        M^-1 = J H^-1 J^T at the pose; above 1, the model's own integration diverges until
+        the distance and wrench clamps hold it, and it chatters at max_wrench.
         """
-        dt, eye = self.dt_s, np.eye(4)
         worst = (0.0, None)
         for q, m_inverse in self.task_inverse_inertias():
-            spring, damping = dt * m_inverse @ gains.k_vir, eye - dt * m_inverse @ gains.b_vir
-            step = np.block([[eye - dt * spring, dt * damping], [-spring, damping]])
-            radius = float(np.max(np.abs(np.linalg.eigvals(step))))
+            radius = spring_damper_radius(m_inverse, gains.k_vir, gains.b_vir, self.dt_s)
             if radius > worst[0]:
                 worst = (radius, q)
         return worst
 
     def check_gains(self, gains: 'AdmittanceGains') -> None:
-        """Refuse gains whose model integration at dt_s diverges (ControlConfigError)."""
+        """Refuse gains whose model integration, or inner servo, diverges at dt_s.
+
+        ControlConfigError: the model (k_vir, b_vir: integration_radius), or the inner servo
+        of eq. (4.4) on the robot (nac_kp, nac_kv: ServoCheck).
+        """
         if gains is self._checked:
             return
         radius, q = self.integration_radius(gains)
-        if radius > 1.0 + 1e-9:
+        if radius > STABLE_RADIUS:
             m_inverse = np.max([np.diag(mi) for _, mi in self.task_inverse_inertias()], axis=0)
-            dt, k, b = self.dt_s, np.diag(gains.k_vir), np.diag(gains.b_vir)
-            over = []
-            for i, mi in enumerate(m_inverse.tolist()):
-                b_max = 2.0 / (dt * mi)                       # per axis: b dt / m < 2
-                k_max = 4.0 / (dt * dt * mi) - 2.0 * b[i] / dt  # (k dt^2 + 2 b dt) / m < 4
-                if b[i] >= b_max:
-                    over.append(f'{AXES[i]} (b_vir {b[i]:g} above {b_max:.3g})')
-                elif k[i] >= k_max:
-                    over.append(f'{AXES[i]} (k_vir {k[i]:g} above {k_max:.3g} with b_vir '
-                                f'{b[i]:g})')
+            over = one_axis_excess(AXES, m_inverse, np.diag(gains.k_vir),
+                                   np.diag(gains.b_vir), self.dt_s, names=('k_vir', 'b_vir'))
             raise ControlConfigError(
-                f'k_vir and b_vir make the NAC model diverge at {dt * 1e3:g} ms cycles '
+                f'k_vir and b_vir make the NAC model diverge at {self.dt_s * 1e3:g} ms cycles '
                 f'(spectral radius {radius:.3g} with the elbow at {q[1]:.2f} rad)'
                 + (f": too high on {', '.join(over)}" if over else
                    ': lower them (their off-diagonal terms couple the axes)'))
+        self.servo_check.check(gains.kp, gains.kv, names=('nac_kp', 'nac_kv'))
         self._checked = gains
 
     def reset(self, q: np.ndarray) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from adept_common.robot import NutAndBolt
+from adept_common.robot import NutAndBolt, RobotModel
 from adept_common.small_vectors import clip
 
 
@@ -26,8 +26,101 @@ DEFAULT_PD = {
 }
 
 
+JOINTS = ('joint1', 'joint2', 'joint3', 'joint4')
+# Elbow angles over which a joint servo's gains are checked (ServoCheck): the robot's inertia
+# depends on the elbow only.
+SERVO_CHECK_ELBOWS = 12
+# A loop whose step has a spectral radius up to this is accepted: 1 is an undamped spring
+# (kd 0), which rounding puts a little either side of 1.
+STABLE_RADIUS = 1.0 + 1e-6
+CHECKED_KEPT = 64           # gains found stable that a ServoCheck remembers
+
+
 class ControlConfigError(ValueError):
     """Gains or identified parameters are malformed or not physically meaningful."""
+
+
+def spring_damper_radius(m_inverse: np.ndarray, stiffness: np.ndarray, damping: np.ndarray,
+                         dt_s: float) -> float:
+    """Spectral radius of one cycle of M x'' = -K x - B x' as a 1 kHz loop integrates it.
+
+    Linearised about rest, one cycle of dt maps (x, v) to v' = v - dt M^-1 (K x + B v),
+    x' = x + dt v': semi-implicit Euler, which is both the NAC model's integration (eq. 4.3)
+    and Bullet's step of the robot under a servo computed from the state before the step.
+    Above 1 the loop diverges; for one axis of inertia m it is below 1 iff b dt / m < 2 and
+    (k dt^2 + 2 b dt) / m < 4 (one_axis_excess).
+    """
+    eye = np.eye(len(m_inverse))
+    spring = dt_s * m_inverse @ stiffness
+    damped = eye - dt_s * m_inverse @ damping
+    step = np.block([[eye - dt_s * spring, dt_s * damped], [-spring, damped]])
+    return float(np.max(np.abs(np.linalg.eigvals(step))))
+
+
+def one_axis_excess(labels, m_inverse_diagonal, stiffness, damping, dt_s: float, *,
+                    names: tuple) -> list:
+    """Describe the axes whose gains pass the one-axis bound of spring_damper_radius.
+
+    names: the stiffness and the damping parameters' names. Coupled axes can diverge with
+    every axis within its own bound: then the list is empty.
+    """
+    k_name, b_name = names
+    over = []
+    for label, mi, k, b in zip(labels, np.asarray(m_inverse_diagonal, float).tolist(),
+                               np.asarray(stiffness, float).tolist(),
+                               np.asarray(damping, float).tolist()):
+        b_max = 2.0 / (dt_s * mi)                          # b dt / m < 2
+        k_max = 4.0 / (dt_s * dt_s * mi) - 2.0 * b / dt_s  # (k dt^2 + 2 b dt) / m < 4
+        if b >= b_max:
+            over.append(f'{label} ({b_name} {b:g} above {b_max:.3g})')
+        elif k >= k_max:
+            over.append(f'{label} ({k_name} {k:g} above {k_max:.3g} with {b_name} {b:g})')
+    return over
+
+
+class ServoCheck:
+    """Refuse joint servo gains whose loop on the robot diverges at the control period.
+
+    The joint PD (mode pd, and raw on the actuators) and NAC's inner servo (eq. 4.4) command
+    kp (q_ref - q) + kd (v_ref - v) from the state before each 1 ms step. Their loop is
+    checked on the robot model's joint-space inertia M(q) (the rotors' reflected inertia
+    included; the identified inertias are its values at the 90 deg elbow) with the elbow from
+    stretched to its limit, coupling between the joints included (spring_damper_radius).
+    Friction, the motors' curves and the clamped integral term are left out: friction hides
+    a diverging servo at small amplitude (J2's kd at 0.8 of its decoupled bound held still
+    from rest), not against a disturbance.
+    """
+
+    def __init__(self, model: RobotModel, dt_s: float) -> None:
+        self.dt_s = float(dt_s)
+        q3 = 0.5 * (model.lower[2] + model.upper[2])
+        self.poses = [(q2, np.linalg.inv(model.inertia(np.array([0.0, q2, q3, 0.0]))))
+                      for q2 in np.linspace(0.0, model.upper[1], SERVO_CHECK_ELBOWS).tolist()]
+        self._checked = set()                  # (kp, kd) found stable, a few
+
+    def radius(self, kp, kd) -> tuple:
+        """Largest spectral radius of the servo's loop over the elbow's range, (r, q2)."""
+        stiffness, damping = np.diag(np.asarray(kp, float)), np.diag(np.asarray(kd, float))
+        return max((spring_damper_radius(m_inverse, stiffness, damping, self.dt_s), q2)
+                   for q2, m_inverse in self.poses)
+
+    def check(self, kp, kd, *, names: tuple = ('kp', 'kd')) -> None:
+        """Raise ControlConfigError naming the joints if this servo diverges."""
+        key = (np.asarray(kp, float).tobytes(), np.asarray(kd, float).tobytes())
+        if key in self._checked:
+            return
+        radius, q2 = self.radius(kp, kd)
+        if radius > STABLE_RADIUS:
+            worst = np.max([np.diag(m_inverse) for _, m_inverse in self.poses], axis=0)
+            over = one_axis_excess(JOINTS, worst, kp, kd, self.dt_s, names=names)
+            raise ControlConfigError(
+                f'{names[0]} and {names[1]} make the joint servo diverge at '
+                f'{self.dt_s * 1e3:g} ms cycles (spectral radius {radius:.3g} with the elbow '
+                f'at {q2:.2f} rad)' + (f": too high on {', '.join(over)}" if over else
+                                       ': lower them (the joints are coupled)'))
+        if len(self._checked) >= CHECKED_KEPT:
+            self._checked.clear()
+        self._checked.add(key)
 
 
 def finite_vector(value, size: int, name: str, *, minimum: float = None,

@@ -146,8 +146,11 @@ class ControllerNode(Node):
                 if any(name in overrides for name in ADMITTANCE_PARAMETERS) else None
             raw = self._raw_from(overrides) \
                 if any(name in overrides for name in RAW_PARAMETERS) else None
+            # Checked before anything is applied.
+            if gains is not None:
+                self.cycle.check_pd_gains(gains)
             if admittance is not None:
-                self.cycle.admittance.check_gains(admittance)    # before anything is applied
+                self.cycle.admittance.check_gains(admittance)
         except ControlConfigError as error:
             return refuse(str(error))
         # Applied between cycles, never mid-cycle.

@@ -20,7 +20,7 @@ from adept_nac.admittance import (AdmittanceController, AdmittanceGains, ForceOv
                                   MODES as ADMITTANCE_MODES)
 from adept_nac.attractor import AttractorTrack
 from adept_nac.control import (actuator_command, IdentifiedParams, JointPd, PdGains,
-                               RawSettings)
+                               RawSettings, ServoCheck)
 
 MODES = ('pd',) + ADMITTANCE_MODES + ('raw',)
 SENSORLESS_MODES = ('pd', 'raw')       # no sensed wrench in the law: no safe hold
@@ -56,10 +56,12 @@ class ControllerCycle:
         self.dt_s = float(dt_s)
         self.mode = mode
         self.stale_ns = int(stale_ns)
+        self.servo_check = ServoCheck(model, self.dt_s)
+        self.check_pd_gains(pd_gains)
         self.pd = JointPd(pd_gains, self.dt_s)
         self.admittance = AdmittanceController(model, ident, admittance_gains, dt_s=self.dt_s,
                                                mode=mode if mode in ADMITTANCE_MODES
-                                               else 'nac')
+                                               else 'nac', servo_check=self.servo_check)
         self.raw_pd = JointPd(pd_gains, self.dt_s)    # raw mode: on actuator positions
         self.raw = RawSettings()
         self.raw_sine_start_ns = 0
@@ -94,8 +96,13 @@ class ControllerCycle:
             raise ValueError(f"unknown mode '{mode}'; available: {', '.join(MODES)}")
         self.pending_mode = mode if mode != self.mode else None
 
+    def check_pd_gains(self, gains: PdGains) -> None:
+        """Refuse PD gains whose servo on the robot diverges (ControlConfigError)."""
+        self.servo_check.check(gains.kp, gains.kd)
+
     def request_gains(self, gains: PdGains) -> None:
-        """Swap in new PD gains at the next cycle."""
+        """Swap in new PD gains at the next cycle (ControlConfigError: unstable)."""
+        self.check_pd_gains(gains)
         self.pending_gains = gains
 
     def request_admittance(self, gains: AdmittanceGains) -> None:

@@ -195,12 +195,18 @@ def registered_settings():
 
 def test_every_registered_assemblys_gains_integrate_stably(model, ident):
     from adept_nac.admittance import DEFAULT_ADMITTANCE, default_gains
+    from adept_nac.control import DEFAULT_PD
     controller = make(model, ident)
     seen = 0
     for label, settings in registered_settings():
         gains = default_gains(**{k: v for k, v in settings.items() if k in DEFAULT_ADMITTANCE})
         radius, _ = controller.integration_radius(gains)
         assert radius <= 1.0, (label, radius)
+        # The inner servo's and the joint PD's loops on the robot (ServoCheck).
+        values = {**DEFAULT_PD, **settings}
+        for servo in ((gains.kp, gains.kv), (values['kp'], values['kd'])):
+            radius, _ = controller.servo_check.radius(*servo)
+            assert radius <= 1.0, (label, servo, radius)
         seen += 1
     assert seen >= 20
 

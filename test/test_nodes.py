@@ -98,6 +98,11 @@ def test_bad_gains_are_refused(node):
     assert refused(node, 'kp', [100.0, -1.0, 5.0, 1.0]) == 'kp must be positive'
     assert refused(node, 'kd', [1.0, 2.0]) == 'kd needs 4 values, got 2'
     assert refused(node, 'ki', [1.0, float('nan'), 1.0, 1.0]) == 'ki must be finite'
+    assert refused(node, 'kd', [390.0, 160.0, 43000.0, 1.4]).startswith(
+        'kp and kd make the joint servo diverge at 1 ms cycles')
+    assert 'too high on joint2 (nac_kv 5000 above' in \
+        refused(node, 'nac_kv', [390.0, 5000.0, 1700.0, 2.0])
+    assert node.cycle.pending_gains is None and node.cycle.pending_admittance is None
     assert refused(node, 'mode', 'magic') == \
         "unknown mode 'magic'; available: pd, nac, nac_original, ifc, raw"
     assert refused(node, 'raw_effort', [1.0, float('nan'), 0.0, 0.0]) == \

@@ -42,6 +42,8 @@ def test_a_broken_parameter_file_is_one_line(tmp_path, name, content, expected):
     ('nac_controller', ('--params-file', '/nonexistent/p.yaml'), 'No such file'),
     ('nac_controller', ('-p', 'b_vir:=[150.0,150.0,372.0,20.0]'),
      'k_vir and b_vir make the NAC model diverge at 1 ms cycles'),
+    ('nac_controller', ('-p', 'kd:=[390.0,160.0,43000.0,1.4]'),
+     'kp and kd make the joint servo diverge at 1 ms cycles'),
     ('ft_sensor', ('-p', 'qos_overrides./joint_states.subscription.reliability:=sometimes'),
      'qos_overrides./joint_states.subscription.reliability must be one of best_effort, '
      "reliable, system_default, best_available; got 'sometimes'"),
