@@ -43,6 +43,16 @@ RAW_PARAMETERS = {'raw_servo': 'servo', 'raw_effort': 'effort', 'raw_coulomb_ff'
                   'raw_sine_frequency_hz': 'sine_frequency_hz'}
 
 
+# The stability checks a gain parameter's value must pass (ros2 param describe).
+_SERVO = ('with {other}, the joint servo on the robot must converge at the control period '
+          '(spectral radius <= 1 over the elbow range), else the set is refused')
+_MODEL = ('with {other}, the NAC model must converge at the control period (spectral '
+          'radius <= 1 over the reach), else the set is refused')
+STABILITY = {'kp': _SERVO.format(other='kd'), 'kd': _SERVO.format(other='kp'),
+             'nac_kp': _SERVO.format(other='nac_kv'), 'nac_kv': _SERVO.format(other='nac_kp'),
+             'k_vir': _MODEL.format(other='b_vir'), 'b_vir': _MODEL.format(other='k_vir')}
+
+
 class ControllerNode(Node):
     """Parameters and messages in, one ControllerCycle per step, commands out."""
 
@@ -51,10 +61,12 @@ class ControllerNode(Node):
         p = self.declare_parameter
         p('mode', 'nac', describe(f"control law, one of {', '.join(MODES)}"))
         for name, value in DEFAULT_PD.items():
-            p(name, value, describe(f'pd: {name} per joint (joint1..joint4, SI units)'))
+            p(name, value, describe(f'pd: {name} per joint (joint1..joint4, SI units)',
+                                    constraints=STABILITY.get(name, '')))
         for name, value in DEFAULT_ADMITTANCE.items():
             p(name, value, describe(f'nac/ifc: {name} (x, y, z, yaw; 4 values or 16 for '
-                                    '4x4 matrices; SI units)'))
+                                    '4x4 matrices; SI units)',
+                                    constraints=STABILITY.get(name, '')))
         raw = RawSettings()
         for name, field in RAW_PARAMETERS.items():
             value = getattr(raw, field)

@@ -103,6 +103,10 @@ def test_bad_gains_are_refused(node):
     assert 'too high on joint2 (nac_kv 5000 above' in \
         refused(node, 'nac_kv', [390.0, 5000.0, 1700.0, 2.0])
     assert node.cycle.pending_gains is None and node.cycle.pending_admittance is None
+    # ros2 param describe names the check.
+    assert 'joint servo on the robot must converge' in \
+        node.describe_parameter('kd').additional_constraints
+    assert 'NAC model must converge' in node.describe_parameter('b_vir').additional_constraints
     assert refused(node, 'mode', 'magic') == \
         "unknown mode 'magic'; available: pd, nac, nac_original, ifc, raw"
     assert refused(node, 'raw_effort', [1.0, float('nan'), 0.0, 0.0]) == \

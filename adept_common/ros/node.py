@@ -41,9 +41,13 @@ HARNESS_POLL_S = 0.5
 
 
 def describe(text: str, *, read_only: bool = False, low: float = None, high: float = None,
-             integer: bool = False) -> ParameterDescriptor:
-    """Build a ParameterDescriptor with a description and, for scalars, a range."""
-    descriptor = ParameterDescriptor(description=text, read_only=read_only)
+             integer: bool = False, constraints: str = '') -> ParameterDescriptor:
+    """Build a ParameterDescriptor with a description and, for scalars, a range.
+
+    constraints: what else a value must meet (`ros2 param describe` shows it).
+    """
+    descriptor = ParameterDescriptor(description=text, read_only=read_only,
+                                     additional_constraints=constraints)
     if low is not None and high is not None:
         if integer:
             descriptor.integer_range = [IntegerRange(from_value=int(low), to_value=int(high),
