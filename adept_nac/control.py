@@ -85,7 +85,8 @@ class ServoCheck:
     kp (q_ref - q) + kd (v_ref - v) from the state before each 1 ms step. Their loop is
     checked on the robot model's joint-space inertia M(q) (the rotors' reflected inertia
     included; the identified inertias are its values at the 90 deg elbow) with the elbow from
-    stretched to its limit, coupling between the joints included (spring_damper_radius).
+    stretched to its limit, coupling between the joints included (spring_damper_radius),
+    and on the actuators' (the nut and bolt couple motor 3 to J4: raw mode's PD).
     Friction, the motors' curves and the clamped integral term are left out: friction hides
     a diverging servo at small amplitude (J2's kd at 0.8 of its decoupled bound held still
     from rest), not against a disturbance.
@@ -94,8 +95,13 @@ class ServoCheck:
     def __init__(self, model: RobotModel, dt_s: float) -> None:
         self.dt_s = float(dt_s)
         q3 = 0.5 * (model.lower[2] + model.upper[2])
-        self.poses = [(q2, np.linalg.inv(model.inertia(np.array([0.0, q2, q3, 0.0]))))
-                      for q2 in np.linspace(0.0, model.upper[1], SERVO_CHECK_ELBOWS).tolist()]
+        # psi = T q: on the actuators (raw) the arm's inverse inertia is T M^-1 T^T.
+        to_actuators = np.array([model.coupling.actuator_positions(unit)
+                                 for unit in np.eye(4)]).T
+        self.poses = []
+        for q2 in np.linspace(0.0, model.upper[1], SERVO_CHECK_ELBOWS).tolist():
+            m_inverse = np.linalg.inv(model.inertia(np.array([0.0, q2, q3, 0.0])))
+            self.poses += [(q2, m_inverse), (q2, to_actuators @ m_inverse @ to_actuators.T)]
         self._checked = set()                  # (kp, kd) found stable, a few
 
     def radius(self, kp, kd) -> tuple:

@@ -51,7 +51,7 @@ def test_the_pd_gains_are_refused_exactly_where_the_robot_chatters(model, fracti
         assert np.mean(np.sign(steps[1:]) != np.sign(steps[:-1])) > 0.9
         with pytest.raises(ControlConfigError, match=r'kp and kd make the joint servo diverge '
                                                      r'at 1 ms cycles .* too high on joint3 '
-                                                     r'\(kd 39600 above 3\.57e\+04\)'):
+                                                     r'\(kd 39600 above 3\.56e\+04\)'):
             check.check(DEFAULT_PD['kp'], kd)
 
 
