@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from adept_common.robot import NutAndBolt, RobotModel
+from adept_common.robot import JOINT_NAMES, NutAndBolt, RobotModel
 from adept_common.small_vectors import clip
 
 
@@ -26,7 +26,6 @@ DEFAULT_PD = {
 }
 
 
-JOINTS = ('joint1', 'joint2', 'joint3', 'joint4')
 # Elbow angles over which a joint servo's gains are checked (ServoCheck): the robot's inertia
 # depends on the elbow only.
 SERVO_CHECK_ELBOWS = 12
@@ -118,7 +117,7 @@ class ServoCheck:
         radius, q2 = self.radius(kp, kd)
         if radius > STABLE_RADIUS:
             worst = np.max([np.diag(m_inverse) for _, m_inverse in self.poses], axis=0)
-            over = one_axis_excess(JOINTS, worst, kp, kd, self.dt_s, names=names)
+            over = one_axis_excess(JOINT_NAMES, worst, kp, kd, self.dt_s, names=names)
             raise ControlConfigError(
                 f'{names[0]} and {names[1]} make the joint servo diverge at '
                 f'{self.dt_s * 1e3:g} ms cycles (spectral radius {radius:.3g} with the elbow '
